@@ -1,0 +1,1 @@
+"""evl_bench.agents"""

@@ -1,0 +1,188 @@
+"""Episode records: the one file format that the runner writes and the scorer reads.
+
+One JSON object per line, one line per finished episode, under
+``results/<task slug>/<agent>/<split>.jsonl``. Lines are appended atomically (a single ``write`` of
+the whole line followed by ``fsync``), so an interrupted run never leaves a half-written line that
+is taken for a record; a torn last line is reported and ignored, any other bad line is an error.
+
+Fields (``schema_version`` 1):
+- ``task_id``, ``task_hash``, ``split``, ``episode``: the episode address and the task spec's hash.
+- ``house_seed``, ``start_index``: what the address resolves to.
+- ``agent``: the name the agent was run under; ``agent_ref``: how it was loaded.
+- ``status``: ``"ok"`` or ``"error"``; ``error``: the error text for failed episodes.
+- ``metrics``: final ``miou``, ``acc`` and ``miou_top10`` on the reference views.
+- ``n_annotations``, ``n_collects``, ``n_steps``.
+- ``curve``: list of points ``{"step", "n_ann", "n_coll", "miou", "acc"}`` measured after every
+  perception action and at the task's step checkpoints.
+- ``privileged``: the privileged information the agent used.
+- ``wall_time_s``, ``timing`` (seconds per component), ``created``: timing fields, excluded from
+  identity comparisons (``identity_view``).
+- ``versions``: package versions.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterable, Iterator
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+SCHEMA_VERSION = 1
+TIMING_FIELDS = ("wall_time_s", "timing", "created")
+REQUIRED = (
+    "schema_version", "task_id", "task_hash", "split", "episode", "agent", "status", "metrics",
+    "n_annotations", "n_collects", "n_steps", "curve", "privileged",
+)  # fmt: skip
+CURVE_KEYS = ("step", "n_ann", "n_coll", "miou", "acc")
+
+
+class RecordError(ValueError):
+    """A results file or record that cannot be trusted (corrupt, wrong schema, wrong task)."""
+
+
+@dataclass
+class EpisodeRecord:
+    task_id: str
+    task_hash: str
+    split: str
+    episode: int
+    agent: str
+    status: str = "ok"
+    error: str | None = None
+    house_seed: int | None = None
+    start_index: int | None = None
+    agent_ref: str | None = None
+    metrics: dict[str, float] = field(default_factory=dict)
+    n_annotations: int = 0
+    n_collects: int = 0
+    n_steps: int = 0
+    curve: list[dict[str, float]] = field(default_factory=list)
+    privileged: list[str] = field(default_factory=list)
+    wall_time_s: float = 0.0
+    timing: dict[str, float] = field(default_factory=dict)
+    versions: dict[str, str] = field(default_factory=dict)
+    created: str = ""
+    schema_version: int = SCHEMA_VERSION
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> EpisodeRecord:
+        validate(d)
+        known = {f for f in cls.__dataclass_fields__}
+        return cls(**{k: v for k, v in d.items() if k in known})
+
+    @property
+    def key(self) -> tuple[str, str, int]:
+        return (self.task_id, self.split, self.episode)
+
+
+def validate(d: Any, where: str = "record") -> None:
+    """Raise RecordError unless ``d`` is a well-formed schema-1 record."""
+    if not isinstance(d, dict):
+        raise RecordError(f"{where}: expected a JSON object, got {type(d).__name__}")
+    missing = [k for k in REQUIRED if k not in d]
+    if missing:
+        raise RecordError(f"{where}: missing fields {missing}")
+    if d["schema_version"] != SCHEMA_VERSION:
+        raise RecordError(f"{where}: schema_version {d['schema_version']!r}, this evl-bench reads {SCHEMA_VERSION}")
+    if d["status"] not in ("ok", "error"):
+        raise RecordError(f"{where}: status must be 'ok' or 'error', got {d['status']!r}")
+    if not isinstance(d["episode"], int) or d["episode"] < 0:
+        raise RecordError(f"{where}: episode must be a non-negative integer")
+    if d["status"] == "ok":
+        for m in ("miou", "acc"):
+            v = d["metrics"].get(m) if isinstance(d["metrics"], dict) else None
+            if not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
+                raise RecordError(f"{where}: metrics.{m} must be a number in [0, 1], got {v!r}")
+        for p in d["curve"]:
+            if not isinstance(p, dict) or any(k not in p for k in CURVE_KEYS):
+                raise RecordError(f"{where}: curve points need keys {CURVE_KEYS}")
+
+
+def identity_view(d: dict[str, Any]) -> dict[str, Any]:
+    """The record without its timing fields: two runs of the same episode must agree on this."""
+    return {k: v for k, v in d.items() if k not in TIMING_FIELDS}
+
+
+def results_path(root: str | os.PathLike, task_id: str, agent: str, split: str) -> Path:
+    """``<root>/<task slug>/<agent>/<split>.jsonl``; the slug replaces '/' in the id with '__'."""
+    return Path(root) / task_id.replace("/", "__") / agent / f"{split}.jsonl"
+
+
+def append(path: str | os.PathLike, record: EpisodeRecord | dict[str, Any]) -> None:
+    """Append one record as one line, atomically: one write() call, then fsync."""
+    d = record.to_dict() if isinstance(record, EpisodeRecord) else record
+    validate(d)
+    line = (json.dumps(d, sort_keys=True, separators=(",", ":")) + "\n").encode()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    try:
+        # A previous run killed mid-write can leave a torn last line: start on a fresh line.
+        if os.fstat(fd).st_size > 0:
+            with open(path, "rb") as f:
+                f.seek(-1, os.SEEK_END)
+                if f.read(1) != b"\n":
+                    line = b"\n" + line
+        os.write(fd, line)
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def iter_records(path: str | os.PathLike) -> Iterator[dict[str, Any]]:
+    """Yield the records of one results file.
+
+    A torn line (no trailing newline, unparsable) is skipped with a warning: it is what an
+    interrupted append leaves. Any other unparsable or invalid line raises RecordError naming the
+    file and line.
+    """
+    import warnings
+
+    path = Path(path)
+    data = path.read_bytes()
+    lines = data.split(b"\n")
+    for i, raw in enumerate(lines):
+        if not raw.strip():
+            continue
+        torn = i == len(lines) - 1  # no newline after it
+        try:
+            d = json.loads(raw)
+        except json.JSONDecodeError as e:
+            if torn:
+                warnings.warn(f"{path}:{i + 1}: ignoring a torn last line (interrupted write)", stacklevel=2)
+                continue
+            raise RecordError(f"{path}:{i + 1}: corrupt line ({e.msg}); fix or delete this line") from None
+        validate(d, where=f"{path}:{i + 1}")
+        yield d
+
+
+def load_records(paths: Iterable[str | os.PathLike]) -> list[dict[str, Any]]:
+    out: list[dict[str, Any]] = []
+    for p in paths:
+        out.extend(iter_records(p))
+    return out
+
+
+def finished_keys(path: str | os.PathLike, task_hash: str | None = None) -> set[tuple[str, int]]:
+    """(split, episode) pairs already finished in ``path`` (for --resume).
+
+    Raises RecordError if a record was made with a different task spec (``task_hash``): results of
+    two task versions must never be mixed in one file.
+    """
+    path = Path(path)
+    if not path.exists():
+        return set()
+    done = set()
+    for d in iter_records(path):
+        if task_hash is not None and d["task_hash"] != task_hash:
+            raise RecordError(
+                f"{path}: holds episodes of task hash {d['task_hash']}, but the task now hashes to {task_hash}; "
+                "move the old file away or run under a new task version"
+            )
+        done.add((d["split"], d["episode"]))
+    return done

@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# Idempotent set-up of evl-bench on a fresh Debian 12 / 13 machine (or any machine that already
+# has a Vulkan ICD with Mesa >= 24). Creates .venv in the repository root and installs the project.
+#   scripts/setup.sh            # runtime + dev/test dependencies
+#   EVL_SKIP_APT=1 scripts/setup.sh   # skip system packages (e.g. non-root, already installed)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PYTHON:-python3}
+
+need_mesa() {
+  # true when no lavapipe / Mesa >= 24 ICD is installed
+  local v
+  v=$(dpkg-query -W -f='${Version}' mesa-vulkan-drivers 2>/dev/null || true)
+  [ -z "$v" ] && return 0
+  local major=${v%%.*}; major=${major#*:}
+  [ "${major:-0}" -lt 24 ]
+}
+
+if [ "${EVL_SKIP_APT:-0}" != 1 ] && command -v apt-get >/dev/null 2>&1; then
+  SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+  if need_mesa || ! dpkg-query -W libvulkan1 >/dev/null 2>&1; then
+    codename=$(. /etc/os-release && echo "${VERSION_CODENAME:-}")
+    if [ "$codename" = bookworm ]; then
+      # Debian 12's Mesa 22 lacks descriptorBindingPartiallyBound: SAPIEN needs Mesa >= 24.
+      src=/etc/apt/sources.list.d/evl-bench-backports.sources
+      if ! grep -rqs "bookworm-backports" /etc/apt/sources.list /etc/apt/sources.list.d/; then
+        printf 'Types: deb\nURIs: http://deb.debian.org/debian\nSuites: bookworm-backports\nComponents: main\nSigned-By: /usr/share/keyrings/debian-archive-keyring.gpg\n' | $SUDO tee "$src" >/dev/null
+      fi
+      $SUDO apt-get update -qq
+      DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq -t bookworm-backports mesa-vulkan-drivers libvulkan1 >/dev/null
+    else
+      $SUDO apt-get update -qq
+      DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq mesa-vulkan-drivers libvulkan1 >/dev/null
+    fi
+  fi
+  # OpenCV (headless wheel) and SAPIEN need a few shared libraries that slim images lack.
+  for p in libgl1 libglib2.0-0 libegl1; do
+    dpkg-query -W "$p" >/dev/null 2>&1 || MISSING="${MISSING:-} $p"
+  done
+  if [ -n "${MISSING:-}" ]; then
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq $MISSING >/dev/null
+  fi
+fi
+
+if [ ! -x .venv/bin/python ]; then
+  "$PY" -m venv .venv
+fi
+.venv/bin/python -m pip install -q --upgrade pip
+# torch is pinned to the CPU build (an unpinned torch pulls a multi-GB CUDA build).
+.venv/bin/python -m pip install -q "torch==2.13.0"
+.venv/bin/python -m pip install -q -e ".[dev]"
+echo "evl-bench set up in $(pwd)/.venv"
