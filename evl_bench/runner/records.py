@@ -88,7 +88,9 @@ def validate(d: Any, where: str = "record") -> None:
     if missing:
         raise RecordError(f"{where}: missing fields {missing}")
     if d["schema_version"] != SCHEMA_VERSION:
-        raise RecordError(f"{where}: schema_version {d['schema_version']!r}, this evl-bench reads {SCHEMA_VERSION}")
+        raise RecordError(
+            f"{where}: schema_version {d['schema_version']!r}, this evl-bench reads {SCHEMA_VERSION}"
+        )
     if d["status"] not in ("ok", "error"):
         raise RecordError(f"{where}: status must be 'ok' or 'error', got {d['status']!r}")
     if not isinstance(d["episode"], int) or d["episode"] < 0:

@@ -1,0 +1,170 @@
+"""The single-agent EVAL environment (Gymnasium API). The episode semantics live in ``episode.py``."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from evl_bench.env.episode import ACTIONS, PRIVILEGED, Episode, check_action
+from evl_bench.env.tasks import TaskSpec, get_task
+from evl_bench.perception.presets import get_preset
+from evl_bench.taxonomy import NUM_CLASSES
+from evl_bench.world.geometry import CameraConfig
+
+
+def observation_space(
+    camera: CameraConfig, privileged: frozenset[str], feature_shape: tuple[int, ...] | None
+) -> spaces.Dict:
+    """image I_t, predicted segmentation S_t, propagated annotation P_t (255 = unknown), the bump
+    sensor; F_t when asked for; pose / depth only for agents that declared them."""
+    H, W = camera.height, camera.width
+    obs: dict[str, spaces.Space] = {
+        "image": spaces.Box(0, 255, (H, W, 3), np.uint8),
+        "segmentation": spaces.Box(0, NUM_CLASSES - 1, (H, W), np.uint8),
+        "propagated": spaces.Box(0, 255, (H, W), np.uint8),
+        "collided": spaces.Discrete(2),
+    }
+    if feature_shape is not None:
+        obs["features"] = spaces.Box(-np.inf, np.inf, feature_shape, np.float32)
+    if "pose" in privileged:
+        obs["pose"] = spaces.Box(-np.inf, np.inf, (3,), np.float32)
+    if "depth" in privileged:
+        obs["depth"] = spaces.Box(0.0, np.inf, (H, W), np.float32)
+    return spaces.Dict(obs)
+
+
+class EVALEnv(gym.Env):
+    """Embodied visual active learning for semantic segmentation, one agent.
+
+    Reset with ``options={"split": "val", "episode": i}`` for an evaluation episode (fully determined
+    by the task, split and index), or with ``seed=s`` (split "train" by default) for a random
+    training episode.
+
+    Args:
+        task: a TaskSpec or a registered task id (see ``evl_bench.env.list_tasks()``).
+        privileged: what the agent declared: "pose" and "depth" are added to the observation,
+            "floor_plan" (and the start pose) arrive in the reset info. Recorded in the summary.
+        features: add F_t, a deep feature map of the image, to the observation (the RL agent).
+        feature_extractor: callable uint8 (H, W, 3) -> float32 (C, h, w); needed with features=True.
+        exploration_reward: False drops eq. 4 (the paper's R_exp = 0 ablation).
+        device: torch device of the segmentation network ("auto": a GPU if present).
+        overrides: TaskSpec fields to change (e.g. max_steps=32); the spec hash changes with them.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "name": "evl_v0"}
+
+    def __init__(
+        self,
+        task: TaskSpec | str,
+        privileged: frozenset[str] | set[str] | tuple[str, ...] = frozenset(),
+        features: bool = False,
+        feature_extractor: Callable[[np.ndarray], np.ndarray] | None = None,
+        exploration_reward: bool = True,
+        render_mode: str | None = None,
+        device: str = "auto",
+        **overrides: Any,
+    ) -> None:
+        self.task = get_task(task) if isinstance(task, str) else task
+        if overrides:
+            self.task = self.task.replace(**overrides)
+        self.privileged = frozenset(privileged)
+        if self.privileged - PRIVILEGED:
+            raise ValueError(
+                f"unknown privileged information {sorted(self.privileged - PRIVILEGED)}; choose from {sorted(PRIVILEGED)}"
+            )
+        if features and feature_extractor is None:
+            raise ValueError("features=True needs a feature_extractor")
+        self.feature_extractor = feature_extractor if features else None
+        preset = get_preset(self.task.preset)
+        self.camera = CameraConfig(width=preset.image_size, height=preset.image_size)
+        feature_shape = None
+        if self.feature_extractor is not None:
+            probe = np.zeros((self.camera.height, self.camera.width, 3), np.uint8)
+            feature_shape = tuple(np.asarray(self.feature_extractor(probe)).shape)
+        self.observation_space = observation_space(self.camera, self.privileged, feature_shape)
+        self.action_space = spaces.Discrete(len(ACTIONS))
+        self.render_mode = render_mode
+        self.episode = Episode(self.task, preset, self.camera, device)
+        self.episode.exploration_reward = exploration_reward
+        self._started = False
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        ep = self.episode
+        ep.start(options.get("split", "train"), options.get("episode"), self.np_random)
+        self._started = True
+        info: dict[str, Any] = {
+            "camera": {
+                "K": self.camera.intrinsics().tolist(),
+                "height_m": self.camera.height_m,
+                "width": self.camera.width,
+                "height": self.camera.height,
+                "fovy_deg": self.camera.fovy_deg,
+            },
+            "reference_radius_m": self.task.reference_radius_m,
+            "max_steps": self.task.max_steps,
+            "max_annotations": self.task.max_annotations,
+            **ep.body_info(0),
+        }
+        if self.privileged & {"pose", "floor_plan"}:
+            info["start_pose"] = ep.bodies[0].pose.to_list()
+        if "floor_plan" in self.privileged:
+            nav = ep.world.nav
+            info["floor_plan"] = {
+                "free": nav.free.copy(),
+                "cell": float(nav.cell),
+                "origin": [float(v) for v in nav.origin],
+            }
+        return self._observation(), info
+
+    def step(self, action):
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        action = check_action(action)
+        ep = self.episode
+        terms = ep.act(0, action)
+        terminated, truncated, terms["final"] = ep.tick()
+        reward = float(sum(terms.values()))
+        ep.total_reward += reward
+        info = {"reward_terms": terms, "action": ACTIONS[action], **ep.body_info(0)}
+        if terminated or truncated:
+            info["episode_summary"] = ep.summary(self.privileged)
+            self._started = False
+        return self._observation(), reward, terminated, truncated, info
+
+    def _observation(self) -> dict[str, Any]:
+        return body_observation(self.episode, 0, self.privileged, self.feature_extractor)
+
+    def render(self):
+        if self.render_mode == "rgb_array" and self._started:
+            return self.episode.bodies[0].frame.rgb.copy()
+        return None
+
+
+def body_observation(
+    ep: Episode,
+    i: int,
+    privileged: frozenset[str],
+    feature_extractor: Callable[[np.ndarray], np.ndarray] | None,
+) -> dict[str, Any]:
+    """The observation of body i (shared by the single- and the multi-agent env)."""
+    body = ep.bodies[i]
+    obs: dict[str, Any] = {
+        "image": body.frame.rgb,
+        "segmentation": ep.predict(body.frame.rgb),
+        "propagated": body.propagated.astype(np.uint8),
+        "collided": int(body.collided),
+    }
+    if feature_extractor is not None:
+        with ep.timed("features"):
+            obs["features"] = np.asarray(feature_extractor(body.frame.rgb), dtype=np.float32)
+    if "pose" in privileged:
+        obs["pose"] = np.array(body.pose.to_list(), dtype=np.float32)
+    if "depth" in privileged:
+        obs["depth"] = body.frame.depth.astype(np.float32)
+    return obs

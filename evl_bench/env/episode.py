@@ -1,0 +1,289 @@
+"""One EVAL episode's state and dynamics, shared by the single-agent and the multi-agent env.
+
+An episode holds the house (spec, SAPIEN scene, navigation grid), the hidden reference views, one
+segmentation network with its growing training set, the annotation counters and the curves. Agents
+act through *bodies*: each body has a pose, its current view and its propagated annotation P_t.
+The single-agent env has one body; the multi-agent env has N bodies sharing everything else.
+
+Semantics (Nilsson et al., AAAI 2021, sections 3-4):
+- start: a seeded start pose and 32 reference views within 5 m geodesic of it; a freshly (seeded)
+  initialised network is trained on the ground truth of the first view, which also initialises
+  P_0. S_0, the reference of the final reward, is the network after that first training.
+- movement actions (25 cm / 15 deg) move the body unless blocked (a collision leaves it in place)
+  and carry P_t to the new view with optical flow (simulator flow or estimated DIS flow, per task);
+  pixels failing the 2-pixel forward-backward check or coming from outside become unknown.
+- Collect adds (I_t, P_t) to the training set; Annotate adds (I_t, ground truth), resets P_t to the
+  ground truth and counts one annotation; the network is refined after each and scored on the
+  reference views (mIoU, accuracy; the reward's mIoU is over the 10 largest reference classes).
+- rewards (eq. 1-4), each term reported separately: "final" (mIoU(S_T) - mIoU(S_0), at the last
+  step), "perception" (the improvement after a perception action), "annotation_penalty"
+  (-eps_ann per Annotate) and "exploration" (a - b p_t(x_t), movement actions only).
+"""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from evl_bench.env import rewards as R
+from evl_bench.env.reference import episode_rng, sample_near, sample_reference_views, sample_start
+from evl_bench.env.tasks import TaskSpec
+from evl_bench.perception import flow as F
+from evl_bench.perception.metrics import confusion_matrix, scores, top_k_classes
+from evl_bench.perception.presets import PerceptionPreset
+from evl_bench.perception.propagation import propagate_step, unknown_fraction
+from evl_bench.perception.trainer import OnlineSegmenter
+from evl_bench.taxonomy import NUM_CLASSES, UNKNOWN
+from evl_bench.world.geometry import CameraConfig, Pose2D
+
+ACTIONS = ("MoveForward", "MoveLeft", "MoveRight", "RotateLeft", "RotateRight", "Annotate", "Collect")
+NUM_MOVES = 5
+ANNOTATE, COLLECT = 5, 6
+PRIVILEGED = frozenset({"pose", "depth", "floor_plan"})
+
+
+def check_action(action: Any) -> int:
+    """The action as an int, or ValueError naming the valid ones."""
+    if isinstance(action, np.ndarray) and action.shape == ():
+        action = action.item()
+    if (
+        isinstance(action, bool)
+        or not isinstance(action, (int, np.integer))
+        or not 0 <= int(action) < len(ACTIONS)
+    ):
+        raise ValueError(
+            f"invalid action {action!r}: expected an int in 0..{len(ACTIONS) - 1} ({', '.join(ACTIONS)})"
+        )
+    return int(action)
+
+
+class HouseWorld:
+    """A house as the episode sees it: spec, SAPIEN scene and navigation grid (one cached at a time)."""
+
+    _cached: HouseWorld | None = None
+
+    def __init__(self, house_seed: int, size: str, camera: CameraConfig) -> None:
+        from evl_bench.world.house import generate_house
+        from evl_bench.world.navigation import NavGrid
+        from evl_bench.world.render import get_renderer
+
+        self.key = (house_seed, size, camera)
+        self.spec = generate_house(house_seed, size=size)
+        self.nav = NavGrid.from_house(self.spec)
+        self.scene = get_renderer().load(self.spec, camera)
+
+    @classmethod
+    def get(cls, house_seed: int, size: str, camera: CameraConfig) -> HouseWorld:
+        if cls._cached is None or cls._cached.key != (house_seed, size, camera):
+            cls._cached = None  # free the previous SAPIEN scene first
+            cls._cached = cls(house_seed, size, camera)
+        return cls._cached
+
+
+@dataclass
+class Body:
+    """One agent's embodiment: pose, current view (a rendered Frame) and propagated annotation."""
+
+    pose: Pose2D
+    frame: Any
+    propagated: np.ndarray
+    collided: bool = False
+    visited: list[np.ndarray] = field(default_factory=list)
+
+
+class Episode:
+    def __init__(
+        self, task: TaskSpec, preset: PerceptionPreset, camera: CameraConfig, device: str = "auto"
+    ) -> None:
+        self.task, self.preset, self.camera, self.device = task, preset, camera, device
+        self._segmenter: OnlineSegmenter | None = None
+        self.exploration_reward = True
+
+    # ------------------------------------------------------------------ set-up
+    def start(
+        self, split: str, episode: int | None, np_random: np.random.Generator, n_bodies: int = 1
+    ) -> None:
+        if episode is not None:
+            house_seed, start_index = self.task.episode_address(split, episode)
+        else:  # training: a random house and start drawn from the env's seeded generator
+            houses = self.task.split_houses(split)
+            house_seed = int(houses[np_random.integers(len(houses))])
+            start_index = int(np_random.integers(2**31 - 1))
+        self.split, self.episode, self.house_seed, self.start_index = split, episode, house_seed, start_index
+        self.timing: dict[str, float] = defaultdict(float)
+
+        with self.timed("load"):
+            self.world = HouseWorld.get(house_seed, self.task.house_size, self.camera)
+        nav = self.world.nav
+
+        def rng(stream: str) -> np.random.Generator:
+            return episode_rng(self.task.episode_seed, split, house_seed, start_index, stream)
+
+        start = sample_start(nav, rng("start"))
+        self.reference_poses = sample_reference_views(
+            nav, rng("reference"), start, self.task.reference_radius_m, self.task.n_reference
+        )
+        poses = [start] + sample_near(nav, rng("bodies"), start, n_bodies - 1)
+        with self.timed("render"):
+            refs = [self.world.scene.render(p) for p in self.reference_poses]
+            frames = [self.world.scene.render(p) for p in poses]
+        self._ref_images = np.stack([f.rgb for f in refs])
+        self._ref_labels = np.stack([f.labels for f in refs])
+        counts = np.bincount(self._ref_labels.ravel(), minlength=NUM_CLASSES)
+        self._top_classes = top_k_classes(counts, k=self.task.rewards.top_k_classes)
+
+        net_seed = int(rng("network").integers(2**31 - 1))
+        if self._segmenter is None:
+            self._segmenter = OnlineSegmenter(self.preset, seed=net_seed, device=self.device)
+        else:
+            self._segmenter.reset(net_seed)
+        self.t = 0
+        self.n_annotations = 0
+        self.n_collects = 0
+        self.bodies = [
+            Body(p, f, f.labels.copy(), visited=[p.xy]) for p, f in zip(poses, frames, strict=True)
+        ]
+        self._refine(frames[0].rgb, frames[0].labels)  # the first view's ground truth is given
+        self.scores = self._evaluate()
+        self.miou0 = self.scores["miou_top10"]
+        self.curve: list[dict[str, float]] = [self._curve_point()]
+        self.total_reward = 0.0
+
+    # ------------------------------------------------------------------ dynamics
+    def act(self, i: int, action: int) -> dict[str, float]:
+        """Apply body i's action (the caller advances time with ``tick``); returns its reward terms."""
+        terms = {"final": 0.0, "perception": 0.0, "annotation_penalty": 0.0, "exploration": 0.0}
+        body = self.bodies[i]
+        if action < NUM_MOVES:
+            self._move(body, action)
+            if self.exploration_reward:
+                rw = self.task.rewards
+                visited = np.array([x for b in self.bodies for x in b.visited])
+                terms["exploration"] = R.exploration_reward(body.pose.xy, visited, rw.a, rw.b, rw.bandwidth_m)
+            return terms
+        before = self.scores["miou_top10"]
+        annotate = action == ANNOTATE
+        if annotate:
+            self.n_annotations += 1
+            body.propagated = body.frame.labels.copy()
+            self._refine(body.frame.rgb, body.frame.labels)
+        else:
+            self.n_collects += 1
+            self._refine(body.frame.rgb, body.propagated)
+        self.scores = self._evaluate()
+        eps = self.task.rewards.eps_ann
+        total = R.perception_reward(self.scores["miou_top10"], before, annotate, eps)  # eq. 2 / eq. 3
+        terms["annotation_penalty"] = -eps if annotate else 0.0
+        terms["perception"] = total - terms["annotation_penalty"]
+        self.curve.append(self._curve_point(step=self.t + 1))
+        return terms
+
+    def tick(self) -> tuple[bool, bool, float]:
+        """Advance time by one step after every body acted: (terminated, truncated, final reward)."""
+        self.t += 1
+        for b in self.bodies:
+            b.visited.append(b.pose.xy)
+        budget = self.task.max_annotations
+        terminated = self.t >= self.task.max_steps if budget is None else self.n_annotations >= budget
+        truncated = budget is not None and not terminated and self.t >= self.task.max_steps
+        if self.t % self.task.checkpoint_every == 0 and self.curve[-1]["step"] != self.t:
+            self.curve.append(self._curve_point())  # exact: the network only changes at perception actions
+        final = 0.0
+        if terminated or truncated:
+            final = R.final_reward(self.scores["miou_top10"], self.miou0)
+            if self.curve[-1]["step"] != self.t:
+                self.curve.append(self._curve_point())
+        return terminated, truncated, final
+
+    def _move(self, body: Body, action: int) -> None:
+        new_pose, body.collided = self.world.nav.step(body.pose, action)
+        if body.collided:
+            return  # same pose, same view: P_t stays as it is
+        with self.timed("render"):
+            frame = self.world.scene.render(new_pose)
+        with self.timed("flow"):
+            a = body.frame
+            if self.task.flow == "geometric":
+                flow_ab, _ = F.geometric_flow(a.depth, a.K, a.cam_to_world, frame.cam_to_world)
+                flow_ba, _ = F.geometric_flow(frame.depth, frame.K, frame.cam_to_world, a.cam_to_world)
+            else:
+                flow_ab = F.dis_flow(a.rgb, frame.rgb)
+                flow_ba = F.dis_flow(frame.rgb, a.rgb)
+            body.propagated = propagate_step(body.propagated, flow_ab, flow_ba)
+        body.pose, body.frame = new_pose, frame
+
+    def _refine(self, image: np.ndarray, labels: np.ndarray) -> None:
+        with self.timed("refine"):
+            stats = self._segmenter.add_and_refine(image, labels)
+        self.timing["refine_iterations"] += stats.iterations
+        self.timing["refinements"] += 1
+
+    def _evaluate(self) -> dict[str, float]:
+        with self.timed("evaluate"):
+            pred = self._segmenter.predict(self._ref_images)
+            cm = confusion_matrix(pred, self._ref_labels, NUM_CLASSES, ignore=UNKNOWN)
+            out = scores(cm, top_classes=self._top_classes)
+        return {k: float(v) for k, v in out.items()}
+
+    def predict(self, image: np.ndarray) -> np.ndarray:
+        with self.timed("predict"):
+            return self._segmenter.predict(image[None])[0].astype(np.uint8)
+
+    # ------------------------------------------------------------------ outputs
+    def timed(self, name: str):
+        return _Timer(self.timing, name)
+
+    def _curve_point(self, step: int | None = None) -> dict[str, float]:
+        return {
+            "step": self.t if step is None else step,
+            "n_ann": self.n_annotations,
+            "n_coll": self.n_collects,
+            "miou": self.scores["miou"],
+            "acc": self.scores["acc"],
+        }
+
+    def body_info(self, i: int) -> dict[str, Any]:
+        b = self.bodies[i]
+        return {
+            "step": self.t,
+            "n_annotations": self.n_annotations,
+            "n_collects": self.n_collects,
+            "collided": bool(b.collided),
+            "unknown_fraction": unknown_fraction(b.propagated),
+            "miou": self.scores["miou"],
+            "acc": self.scores["acc"],
+        }
+
+    def summary(self, privileged: frozenset[str]) -> dict[str, Any]:
+        """What the runner stores for the episode (see evl_bench.runner.records)."""
+        return {
+            "task_id": self.task.task_id,
+            "task_hash": self.task.spec_hash(),
+            "split": self.split,
+            "episode": self.episode,
+            "house_seed": self.house_seed,
+            "start_index": self.start_index,
+            "metrics": {k: self.scores[k] for k in ("miou", "acc", "miou_top10")},
+            "n_annotations": self.n_annotations,
+            "n_collects": self.n_collects,
+            "n_steps": self.t,
+            "curve": list(self.curve),
+            "privileged": sorted(privileged),
+            "return": self.total_reward,
+            "timing": dict(self.timing),
+        }
+
+
+class _Timer:
+    def __init__(self, sink: dict[str, float], name: str) -> None:
+        self.sink, self.name = sink, name
+
+    def __enter__(self) -> None:
+        self.t0 = time.perf_counter()
+
+    def __exit__(self, *exc: object) -> None:
+        self.sink[self.name] += time.perf_counter() - self.t0

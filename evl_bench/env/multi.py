@@ -1,0 +1,107 @@
+"""Cooperative embodied active learning: N agents in one house (PettingZoo ParallelEnv).
+
+All agents share one segmentation network, one training set, one annotation budget and one
+reference set; each has its own body (pose, view, propagated annotation). Every step all agents act
+at once, in the fixed order of ``possible_agents``; perception actions refine the shared network in
+that order. Each agent is rewarded for its own actions (perception improvement, annotation penalty,
+exploration measured against the visits of the whole team) and all share the final reward.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from evl_bench.env.core import body_observation, observation_space
+from evl_bench.env.episode import ACTIONS, Episode, check_action
+from evl_bench.env.tasks import TaskSpec, get_task
+from evl_bench.perception.presets import get_preset
+from evl_bench.world.geometry import CameraConfig
+
+
+class EVALParallelEnv(ParallelEnv):
+    metadata = {"render_modes": [], "name": "evl_parallel_v0"}
+
+    def __init__(
+        self,
+        task: TaskSpec | str,
+        num_agents: int = 2,
+        privileged: frozenset[str] = frozenset(),
+        feature_extractor: Callable[[np.ndarray], np.ndarray] | None = None,
+        device: str = "auto",
+        **overrides: Any,
+    ) -> None:
+        self.task = get_task(task) if isinstance(task, str) else task
+        if overrides:
+            self.task = self.task.replace(**overrides)
+        if num_agents < 1:
+            raise ValueError("num_agents must be >= 1")
+        self.possible_agents = [f"agent_{i}" for i in range(num_agents)]
+        self.agents: list[str] = []
+        self.privileged = frozenset(privileged)
+        self.feature_extractor = feature_extractor
+        preset = get_preset(self.task.preset)
+        self.camera = CameraConfig(width=preset.image_size, height=preset.image_size)
+        feature_shape = None
+        if feature_extractor is not None:
+            feature_shape = tuple(
+                np.asarray(feature_extractor(np.zeros((preset.image_size,) * 2 + (3,), np.uint8))).shape
+            )
+        self._obs_space = observation_space(self.camera, self.privileged, feature_shape)
+        self.episode = Episode(self.task, preset, self.camera, device)
+        self._rng = np.random.default_rng()
+
+    def observation_space(self, agent: str) -> spaces.Space:
+        return self._obs_space
+
+    def action_space(self, agent: str) -> spaces.Space:
+        return spaces.Discrete(len(ACTIONS))
+
+    def reset(self, seed: int | None = None, options: dict[str, Any] | None = None):
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        options = dict(options or {})
+        self.agents = list(self.possible_agents)
+        ep = self.episode
+        ep.start(
+            options.get("split", "train"), options.get("episode"), self._rng, n_bodies=self.max_num_agents
+        )
+        obs = {
+            a: body_observation(ep, i, self.privileged, self.feature_extractor)
+            for i, a in enumerate(self.agents)
+        }
+        infos = {a: ep.body_info(i) for i, a in enumerate(self.agents)}
+        return obs, infos
+
+    def step(self, actions: dict[str, Any]):
+        if not self.agents:
+            raise RuntimeError("call reset() before step()")
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"no action for {missing}")
+        ep = self.episode
+        terms = {a: ep.act(i, check_action(actions[a])) for i, a in enumerate(self.agents)}
+        terminated, truncated, final = ep.tick()
+        rewards = {}
+        for a in self.agents:
+            terms[a]["final"] = final
+            rewards[a] = float(sum(terms[a].values()))
+        ep.total_reward += float(np.mean(list(rewards.values())))
+        obs = {
+            a: body_observation(ep, i, self.privileged, self.feature_extractor)
+            for i, a in enumerate(self.agents)
+        }
+        infos = {a: {"reward_terms": terms[a], **ep.body_info(i)} for i, a in enumerate(self.agents)}
+        if terminated or truncated:
+            summary = ep.summary(self.privileged)
+            for a in self.agents:
+                infos[a]["episode_summary"] = summary
+        terms_d = {a: terminated for a in self.agents}
+        trunc_d = {a: truncated for a in self.agents}
+        if terminated or truncated:
+            self.agents = []
+        return obs, rewards, terms_d, trunc_d, infos

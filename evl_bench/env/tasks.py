@@ -1,0 +1,162 @@
+"""The task registry: versioned, serialisable task specs loaded from the JSON files in ``tasks/``.
+
+A task is data: protocol, episode length / annotation budget, perception preset, flow source,
+reference views and the splits with their starts per house. An episode is addressed by
+``(task, split, episode index)`` and fully determined by it (see ``episode_address``).
+Every result record carries ``TaskSpec.spec_hash()`` so that results of different task versions are
+never mixed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+from evl_bench.world.splits import split_seeds
+
+PROTOCOLS = ("fixed_steps", "fixed_budget")
+
+
+def tasks_dir() -> Path:
+    """``$EVL_TASKS_DIR`` if set, else the repository's ``tasks/`` (shipped inside the package as ``evl_bench/tasks``)."""
+    env = os.environ.get("EVL_TASKS_DIR")
+    if env:
+        return Path(env)
+    here = Path(__file__).resolve().parent.parent
+    for cand in (here.parent / "tasks", here / "tasks"):
+        if cand.is_dir():
+            return cand
+    raise FileNotFoundError("no tasks/ directory found; set EVL_TASKS_DIR")
+
+
+@dataclass(frozen=True)
+class Rewards:
+    """Reward hyper-parameters of the paper's equations 1-4."""
+
+    eps_ann: float = 0.01
+    a: float = 0.003
+    b: float = 0.003
+    bandwidth_m: float = 0.3
+    top_k_classes: int = 10
+
+
+@dataclass(frozen=True)
+class SplitSpec:
+    starts_per_house: int | None  # None: random starts (training)
+    houses: int | None = None  # None: every house of the split
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    task_id: str
+    version: int
+    description: str
+    protocol: str
+    max_steps: int
+    max_annotations: int | None
+    preset: str
+    flow: str
+    house_size: str
+    n_reference: int
+    reference_radius_m: float
+    checkpoint_every: int
+    episode_seed: str
+    rewards: Rewards = field(default_factory=Rewards)
+    splits: dict[str, SplitSpec] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.protocol not in PROTOCOLS:
+            raise ValueError(f"{self.task_id}: protocol must be one of {PROTOCOLS}, got {self.protocol!r}")
+        if self.flow not in ("geometric", "dis"):
+            raise ValueError(f"{self.task_id}: flow must be 'geometric' or 'dis', got {self.flow!r}")
+        if self.protocol == "fixed_budget" and not self.max_annotations:
+            raise ValueError(f"{self.task_id}: a fixed_budget task needs max_annotations")
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> TaskSpec:
+        d = dict(d)
+        d["rewards"] = Rewards(**d.get("rewards", {}))
+        d["splits"] = {k: SplitSpec(**v) for k, v in d.get("splits", {}).items()}
+        return cls(**d)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+
+    def spec_hash(self) -> str:
+        """sha256 of the canonical JSON of the spec (the description excluded)."""
+        d = self.to_dict()
+        d.pop("description")
+        return "sha256:" + hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+
+    def replace(self, **changes: Any) -> TaskSpec:
+        """A modified copy (e.g. a lower max_steps); its hash differs, so its results are kept apart."""
+        if "rewards" in changes and isinstance(changes["rewards"], dict):
+            changes["rewards"] = dataclasses.replace(self.rewards, **changes["rewards"])
+        return dataclasses.replace(self, **changes)
+
+    @property
+    def slug(self) -> str:
+        return self.task_id.replace("/", "__")
+
+    def split_houses(self, split: str) -> list[int]:
+        spec = self._split(split)
+        seeds = split_seeds(split)
+        return list(seeds if spec.houses is None else seeds[: spec.houses])
+
+    def num_episodes(self, split: str) -> int:
+        spec = self._split(split)
+        if spec.starts_per_house is None:
+            raise ValueError(f"{self.task_id}: split {split!r} has random starts (reset with a seed instead)")
+        return len(self.split_houses(split)) * spec.starts_per_house
+
+    def episode_address(self, split: str, episode: int) -> tuple[int, int]:
+        """(house seed, start index) of an evaluation episode."""
+        n = self.num_episodes(split)
+        if not 0 <= episode < n:
+            raise IndexError(f"{self.task_id} {split}: episode {episode} out of range 0..{n - 1}")
+        starts = self._split(split).starts_per_house
+        assert starts is not None
+        return self.split_houses(split)[episode // starts], episode % starts
+
+    def _split(self, split: str) -> SplitSpec:
+        if split not in self.splits:
+            raise KeyError(f"{self.task_id} has no split {split!r}; it has {sorted(self.splits)}")
+        return self.splits[split]
+
+
+@lru_cache(maxsize=1)
+def _load_all(directory: str) -> dict[str, TaskSpec]:
+    out: dict[str, TaskSpec] = {}
+    for p in sorted(Path(directory).glob("*.json")):
+        try:
+            spec = TaskSpec.from_dict(json.loads(p.read_text()))
+        except (json.JSONDecodeError, TypeError, ValueError) as e:
+            raise ValueError(f"invalid task file {p}: {e}") from None
+        if spec.task_id in out:
+            raise ValueError(f"task id {spec.task_id} defined twice (second in {p})")
+        out[spec.task_id] = spec
+    return out
+
+
+def list_tasks() -> list[str]:
+    return sorted(_load_all(str(tasks_dir())))
+
+
+def get_task(task_id: str) -> TaskSpec:
+    """The registered task; an unknown id raises KeyError naming the known ones (and a newer version if any)."""
+    tasks = _load_all(str(tasks_dir()))
+    if task_id in tasks:
+        return tasks[task_id]
+    base = task_id.rsplit("-v", 1)[0]
+    versions = [t for t in tasks if t.rsplit("-v", 1)[0] == base]
+    hint = f" (versions that exist: {', '.join(versions)})" if versions else ""
+    raise KeyError(f"unknown task {task_id!r}{hint}; known tasks: {', '.join(sorted(tasks))}")
