@@ -1,0 +1,8 @@
+#!/usr/bin/env bash
+# Lint and test evl-bench with the project's .venv (made by scripts/setup.sh).
+# Extra arguments go to pytest, e.g. `scripts/test.sh -m slow` for the slow realistic runs.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+.venv/bin/ruff check .
+.venv/bin/ruff format --check .
+.venv/bin/python -m pytest -q "$@"
