@@ -15,7 +15,7 @@ from typing import Any
 
 import gymnasium
 
-from evl_bench.env.episode import ACTIONS, ANNOTATE, COLLECT, NUM_MOVES, PRIVILEGED
+from evl_bench.env.actions import ACTIONS, ANNOTATE, COLLECT, NUM_MOVES, PRIVILEGED
 from evl_bench.env.tasks import TaskSpec, get_task, list_tasks
 
 __all__ = [

@@ -9,7 +9,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from evl_bench.env.episode import ACTIONS, PRIVILEGED, Episode, check_action
+from evl_bench.env.actions import ACTIONS, PRIVILEGED, check_action
+from evl_bench.env.episode import Episode
 from evl_bench.env.tasks import TaskSpec, get_task
 from evl_bench.perception.presets import get_preset
 from evl_bench.taxonomy import NUM_CLASSES

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from evl_bench.env import rewards as R
+from evl_bench.env.actions import ANNOTATE, NUM_MOVES
 from evl_bench.env.reference import episode_rng, sample_near, sample_reference_views, sample_start
 from evl_bench.env.tasks import TaskSpec
 from evl_bench.perception import flow as F
@@ -39,26 +40,6 @@ from evl_bench.perception.propagation import propagate_step, unknown_fraction
 from evl_bench.perception.trainer import OnlineSegmenter
 from evl_bench.taxonomy import NUM_CLASSES, UNKNOWN
 from evl_bench.world.geometry import CameraConfig, Pose2D
-
-ACTIONS = ("MoveForward", "MoveLeft", "MoveRight", "RotateLeft", "RotateRight", "Annotate", "Collect")
-NUM_MOVES = 5
-ANNOTATE, COLLECT = 5, 6
-PRIVILEGED = frozenset({"pose", "depth", "floor_plan"})
-
-
-def check_action(action: Any) -> int:
-    """The action as an int, or ValueError naming the valid ones."""
-    if isinstance(action, np.ndarray) and action.shape == ():
-        action = action.item()
-    if (
-        isinstance(action, bool)
-        or not isinstance(action, (int, np.integer))
-        or not 0 <= int(action) < len(ACTIONS)
-    ):
-        raise ValueError(
-            f"invalid action {action!r}: expected an int in 0..{len(ACTIONS) - 1} ({', '.join(ACTIONS)})"
-        )
-    return int(action)
 
 
 class HouseWorld:

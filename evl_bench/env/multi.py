@@ -16,8 +16,9 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from evl_bench.env.actions import ACTIONS, check_action
 from evl_bench.env.core import body_observation, observation_space
-from evl_bench.env.episode import ACTIONS, Episode, check_action
+from evl_bench.env.episode import Episode
 from evl_bench.env.tasks import TaskSpec, get_task
 from evl_bench.perception.presets import get_preset
 from evl_bench.world.geometry import CameraConfig
