@@ -88,11 +88,20 @@ def validate(d: Any, where: str = "record") -> None:
     if missing:
         raise RecordError(f"{where}: missing fields {missing}")
     if d["schema_version"] != SCHEMA_VERSION:
-        raise RecordError(f"{where}: schema_version {d['schema_version']!r}, this evl-bench reads {SCHEMA_VERSION}")
+        raise RecordError(
+            f"{where}: schema_version {d['schema_version']!r}, this evl-bench reads {SCHEMA_VERSION}"
+        )
     if d["status"] not in ("ok", "error"):
         raise RecordError(f"{where}: status must be 'ok' or 'error', got {d['status']!r}")
     if not isinstance(d["episode"], int) or d["episode"] < 0:
         raise RecordError(f"{where}: episode must be a non-negative integer")
+    for k in ("n_annotations", "n_collects", "n_steps"):
+        if not isinstance(d[k], int) or isinstance(d[k], bool) or d[k] < 0:
+            raise RecordError(f"{where}: {k} must be a non-negative integer, got {d[k]!r}")
+    if not isinstance(d["curve"], list):
+        raise RecordError(f"{where}: curve must be a list of points, got {type(d['curve']).__name__}")
+    if not isinstance(d["privileged"], list) or not all(isinstance(p, str) for p in d["privileged"]):
+        raise RecordError(f"{where}: privileged must be a list of names, got {d['privileged']!r}")
     if d["status"] == "ok":
         for m in ("miou", "acc"):
             v = d["metrics"].get(m) if isinstance(d["metrics"], dict) else None
@@ -114,7 +123,10 @@ def results_path(root: str | os.PathLike, task_id: str, agent: str, split: str) 
 
 
 def append(path: str | os.PathLike, record: EpisodeRecord | dict[str, Any]) -> None:
-    """Append one record as one line, atomically: one write() call, then fsync."""
+    """Append one record as one line, atomically: one write() call, then fsync.
+
+    A torn last line left by an interrupted append is removed first.
+    """
     d = record.to_dict() if isinstance(record, EpisodeRecord) else record
     validate(d)
     line = (json.dumps(d, sort_keys=True, separators=(",", ":")) + "\n").encode()
@@ -122,12 +134,23 @@ def append(path: str | os.PathLike, record: EpisodeRecord | dict[str, Any]) -> N
     path.parent.mkdir(parents=True, exist_ok=True)
     fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
     try:
-        # A previous run killed mid-write can leave a torn last line: start on a fresh line.
-        if os.fstat(fd).st_size > 0:
+        # A previous run killed mid-write can leave a torn last line. Cut it off (it was never a
+        # record, and left in place it would become a corrupt middle line); a complete record that
+        # merely lacks its newline is kept and the new record starts on a fresh line.
+        size = os.fstat(fd).st_size
+        tail = b""
+        if size > 0:
             with open(path, "rb") as f:
                 f.seek(-1, os.SEEK_END)
                 if f.read(1) != b"\n":
-                    line = b"\n" + line
+                    f.seek(0)
+                    tail = f.read().rsplit(b"\n", 1)[-1]
+        if tail:
+            try:
+                json.loads(tail)
+                line = b"\n" + line
+            except (json.JSONDecodeError, UnicodeDecodeError):
+                os.ftruncate(fd, size - len(tail))
         os.write(fd, line)
         os.fsync(fd)
     finally:
@@ -141,10 +164,18 @@ def iter_records(path: str | os.PathLike) -> Iterator[dict[str, Any]]:
     interrupted append leaves. Any other unparsable or invalid line raises RecordError naming the
     file and line.
     """
+    path = Path(path)
+    for _, d in numbered_records(path.read_bytes(), str(path)):
+        yield d
+
+
+def numbered_records(data: bytes, where: str) -> Iterator[tuple[int, dict[str, Any]]]:
+    """``(line number, record)`` for the records in ``data`` (the bytes of a results file named ``where``).
+
+    The parsing rules of ``iter_records``; used directly for files read from a bundle archive.
+    """
     import warnings
 
-    path = Path(path)
-    data = path.read_bytes()
     lines = data.split(b"\n")
     for i, raw in enumerate(lines):
         if not raw.strip():
@@ -152,13 +183,55 @@ def iter_records(path: str | os.PathLike) -> Iterator[dict[str, Any]]:
         torn = i == len(lines) - 1  # no newline after it
         try:
             d = json.loads(raw)
-        except json.JSONDecodeError as e:
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
             if torn:
-                warnings.warn(f"{path}:{i + 1}: ignoring a torn last line (interrupted write)", stacklevel=2)
+                warnings.warn(f"{where}:{i + 1}: ignoring a torn last line (interrupted write)", stacklevel=3)
                 continue
-            raise RecordError(f"{path}:{i + 1}: corrupt line ({e.msg}); fix or delete this line") from None
-        validate(d, where=f"{path}:{i + 1}")
-        yield d
+            msg = e.msg if isinstance(e, json.JSONDecodeError) else "not UTF-8"
+            raise RecordError(f"{where}:{i + 1}: corrupt line ({msg}); fix or delete this line") from None
+        validate(d, where=f"{where}:{i + 1}")
+        yield i + 1, d
+
+
+FILE_KEYS = ("task_id", "task_hash", "split", "agent")
+
+
+def read_results_file(path: str | os.PathLike, data: bytes | None = None) -> list[dict[str, Any]]:
+    """All records of one results file, checked to belong together.
+
+    Every record must share the first one's ``task_id``, ``task_hash``, ``split`` and ``agent``, and
+    no episode may appear twice; otherwise RecordError names the file, the line and the field.
+    ``data`` gives the file's bytes when they do not come from disk (a bundle archive).
+    """
+    where = str(path)
+    raw = Path(path).read_bytes() if data is None else data
+    out: list[dict[str, Any]] = []
+    seen: dict[int, int] = {}
+    for line, d in numbered_records(raw, where):
+        if out:
+            for k in FILE_KEYS:
+                if d[k] != out[0][k]:
+                    raise RecordError(
+                        f"{where}:{line}: {k} is {d[k]!r} but the file's first record has {out[0][k]!r}; "
+                        "one results file holds one task version, split and agent"
+                    )
+        if d["episode"] in seen:
+            raise RecordError(
+                f"{where}:{line}: episode {d['episode']} already recorded on line {seen[d['episode']]}"
+            )
+        seen[d["episode"]] = line
+        out.append(d)
+    return out
+
+
+def find_results_files(root: str | os.PathLike) -> list[Path]:
+    """Every ``*.jsonl`` results file under ``root``, sorted by relative path (a stable order)."""
+    root = Path(root)
+    if not root.is_dir():
+        raise RecordError(f"{root}: no such results directory")
+    return sorted(
+        (p for p in root.rglob("*.jsonl") if p.is_file()), key=lambda p: p.relative_to(root).as_posix()
+    )
 
 
 def load_records(paths: Iterable[str | os.PathLike]) -> list[dict[str, Any]]:

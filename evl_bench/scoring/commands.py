@@ -1,0 +1,130 @@
+"""The scoring subcommands of ``evl-bench``: ``leaderboard``, ``score`` and ``bundle``.
+
+``register(subparsers, task_hash)`` adds them to the CLI's ``argparse`` subparsers; each sets
+``func`` to a callable taking the parsed namespace and returning the exit status. ``task_hash``
+(task id -> hash of the task as registered now) lets them reject results of stale task versions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import difflib
+import shlex
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+from evl_bench.runner.records import RecordError
+from evl_bench.scoring import stats
+from evl_bench.scoring.bundle import make_bundle
+from evl_bench.scoring.curves import write_curves
+from evl_bench.scoring.leaderboard import load_results, render_leaderboard, sync_file
+from evl_bench.scoring.tables import format_table, paired_table, sections, summarize
+
+
+def _leaderboard_command(args: argparse.Namespace) -> str:
+    """The command line that regenerates the leaderboard, as written into it."""
+    parts = ["evl-bench", "leaderboard", "--results", args.results]
+    for b in args.bundle:
+        parts += ["--bundle", b]
+    return shlex.join(parts)
+
+
+def cmd_leaderboard(args: argparse.Namespace, task_hash: Callable[[str], str] | None = None) -> int:
+    path = Path(args.out) if args.out else Path(args.results) / "LEADERBOARD.md"
+    command = _leaderboard_command(args)
+    try:
+        records, verified = load_results(args.results, args.bundle, task_hash)
+        text = render_leaderboard(records, verified, command, n_boot=args.n_boot)
+        same = sync_file(path, text, args.check)
+        for p in write_curves(records, args.curves, n_boot=args.n_boot) if args.curves else []:
+            print(f"wrote {p}")
+    except RecordError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    if args.check and not same:
+        old = path.read_text().splitlines(keepends=True) if path.is_file() else []
+        sys.stderr.writelines(
+            difflib.unified_diff(old, text.splitlines(keepends=True), str(path), "regenerated")
+        )
+        print(f"error: {path} differs from what the result files give; run `{command}`", file=sys.stderr)
+        return 1
+    print(f"{path} {'is up to date' if same else 'written'}")
+    return 0
+
+
+def cmd_score(args: argparse.Namespace, task_hash: Callable[[str], str] | None = None) -> int:
+    try:
+        records, _ = load_results(args.results, args.bundle, task_hash)
+        chosen = {
+            k: v
+            for k, v in sections(records).items()
+            if (args.task in (None, k[0])) and args.split in (None, k[1])
+        }
+        if not chosen:
+            print(
+                f"error: no results for task {args.task or '*'} split {args.split or '*'} under {args.results}",
+                file=sys.stderr,
+            )
+            return 2
+        for (task_id, split), recs in chosen.items():
+            df = summarize(recs, n_boot=args.n_boot)
+            print(
+                f"\n{task_id} {split} ({df.attrs['protocol']}; AUC over 0..{df.attrs['auc_n']} annotations)"
+            )
+            print(format_table(df).to_string(index=False))
+            if args.reference:
+                print(f"\npaired differences vs {args.reference} (agent - reference, shared ok episodes)")
+                print(
+                    format_table(paired_table(recs, args.reference, n_boot=args.n_boot)).to_string(
+                        index=False
+                    )
+                )
+    except (RecordError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def cmd_bundle(args: argparse.Namespace) -> int:
+    try:
+        path = make_bundle(args.results, args.agent, args.out)
+    except RecordError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(f"wrote bundle {path}; submit it, it is checked with `evl-bench leaderboard --bundle {path}`")
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction, task_hash: Callable[[str], str] | None = None) -> None:
+    """Add ``leaderboard``, ``score`` and ``bundle`` to an ``argparse`` subparsers object."""
+
+    def common(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--results", default="results", help="results directory (default: results)")
+        p.add_argument("--bundle", action="append", default=[], metavar="PATH",
+                       help="a submitted result bundle (directory or .tar.gz) to verify and include; repeatable")  # fmt: skip
+        p.add_argument(
+            "--n-boot", type=int, default=stats.N_BOOT, help="bootstrap resamples (default: %(default)s)"
+        )
+
+    p = subparsers.add_parser("leaderboard", help="write results/LEADERBOARD.md from the result files")
+    common(p)
+    p.add_argument("--out", help="markdown file (default: <results>/LEADERBOARD.md)")
+    p.add_argument(
+        "--check", action="store_true", help="write nothing; fail if the file differs from the results"
+    )
+    p.add_argument("--curves", metavar="DIR", help="also write accuracy/mIoU curves as PNG into DIR")
+    p.set_defaults(func=lambda a: cmd_leaderboard(a, task_hash))
+
+    p = subparsers.add_parser("score", help="print the result tables of a task and split")
+    common(p)
+    p.add_argument("--task", help="task id, e.g. evl/FixedSteps-v0 (default: all)")
+    p.add_argument("--split", help="val or test (default: all)")
+    p.add_argument("--reference", metavar="AGENT", help="also print paired differences against this agent")
+    p.set_defaults(func=lambda a: cmd_score(a, task_hash))
+
+    p = subparsers.add_parser("bundle", help="package one agent's results for submission")
+    p.add_argument("--results", default="results", help="results directory (default: results)")
+    p.add_argument("--agent", required=True, help="the agent name the results were recorded under")
+    p.add_argument("--out", required=True, help="bundle path: a new directory or a .tar.gz file")
+    p.set_defaults(func=cmd_bundle)

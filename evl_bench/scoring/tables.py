@@ -1,0 +1,208 @@
+"""The paper's result tables from episode records, with bootstrap intervals.
+
+- Table 1 (fixed steps): Method, mIoU, Acc, #Ann, #Coll.
+- Table 2 (fixed budget): Method, mIoU, Acc, #Steps, #Coll.
+
+The protocol, and so the format, comes from the record's ``protocol`` field when it has one, else
+from the task id (``evl/FixedSteps-v0`` -> fixed steps, ``evl/FixedBudget-v0`` -> fixed budget).
+Both tables also carry the area under the mIoU-vs-annotations curve (``AUC``), the episodes counted
+(``ok`` / ``errors``) and the privileged information the agent used. Episodes with status
+``"error"`` are counted but excluded from every mean.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from evl_bench.runner.records import RecordError
+from evl_bench.scoring import stats
+
+# protocol -> (column name, record field) of the third column; the others are shared.
+PROTOCOLS: dict[str, tuple[str, str]] = {
+    "fixed_steps": ("#Ann", "n_annotations"),
+    "fixed_budget": ("#Steps", "n_steps"),
+}
+METRICS = (("mIoU", "miou"), ("Acc", "acc"))
+Section = tuple[str, str]  # (task_id, split)
+
+
+def protocol_of(task_id: str, protocol: str | None = None) -> str:
+    """``"fixed_steps"`` or ``"fixed_budget"``: ``protocol`` if given, else read from the task id."""
+    if protocol is not None:
+        if protocol not in PROTOCOLS:
+            raise ValueError(f"unknown protocol {protocol!r}; known: {', '.join(PROTOCOLS)}")
+        return protocol
+    key = re.sub(r"[^a-z]", "", task_id.lower())
+    found = [p for p in PROTOCOLS if p.replace("_", "") in key]
+    if len(found) != 1:
+        raise ValueError(
+            f"cannot tell the protocol of task {task_id!r}: its id names neither FixedSteps nor "
+            "FixedBudget and its records carry no 'protocol' field"
+        )
+    return found[0]
+
+
+def sections(records: Iterable[dict[str, Any]]) -> dict[Section, list[dict[str, Any]]]:
+    """Group records by (task_id, split), in sorted order."""
+    out: dict[Section, list[dict[str, Any]]] = {}
+    for r in records:
+        out.setdefault((r["task_id"], r["split"]), []).append(r)
+    return {k: out[k] for k in sorted(out)}
+
+
+def _section_info(records: list[dict[str, Any]]) -> tuple[str, str, str, str]:
+    """(task_id, split, task_hash, protocol) shared by all records of one section, else RecordError."""
+    if not records:
+        raise ValueError("no records to score")
+    keys = {(r["task_id"], r["split"]) for r in records}
+    if len(keys) != 1:
+        raise ValueError(f"records of one table must share task and split, got {sorted(keys)}")
+    ((task_id, split),) = keys
+    hashes = sorted({r["task_hash"] for r in records})
+    if len(hashes) != 1:
+        by_hash = {h: sorted({r["agent"] for r in records if r["task_hash"] == h}) for h in hashes}
+        raise RecordError(
+            f"{task_id} {split}: results were made with different task specs {by_hash}; "
+            "episodes of different task versions are not comparable"
+        )
+    protocols = sorted({str(r.get("protocol")) for r in records})
+    if len(protocols) != 1:
+        raise RecordError(f"{task_id} {split}: records disagree on the protocol: {protocols}")
+    return task_id, split, hashes[0], protocol_of(task_id, records[0].get("protocol"))
+
+
+def by_agent(records: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
+    """Records per agent (agents sorted by name, episodes by index)."""
+    out: dict[str, list[dict[str, Any]]] = {}
+    for r in sorted(records, key=lambda r: (r["agent"], r["episode"])):
+        out.setdefault(r["agent"], []).append(r)
+    return out
+
+
+def ann_curve(record: dict[str, Any], y: str = "miou") -> tuple[np.ndarray, np.ndarray]:
+    """The record's (n_ann, y) points in measurement (step) order."""
+    pts = sorted(record["curve"], key=lambda p: p["step"])
+    return np.array([p["n_ann"] for p in pts], dtype=float), np.array([p[y] for p in pts], dtype=float)
+
+
+def auc_horizon(records: Iterable[dict[str, Any]]) -> int:
+    """The annotation count the AUC runs to: the most annotations of any ok episode in the section."""
+    return max((r["n_annotations"] for r in records if r["status"] == "ok"), default=0)
+
+
+def summarize(
+    records: list[dict[str, Any]], n_boot: int = stats.N_BOOT, seed: int = stats.SEED
+) -> pd.DataFrame:
+    """One row per agent for one (task, split): the paper's table for its protocol, with intervals.
+
+    Columns: ``Method``; for each of mIoU, Acc, the protocol's count (#Ann or #Steps), #Coll and
+    AUC the mean and ``<col>_lo`` / ``<col>_hi``; ``ok``, ``errors``; ``privileged`` (a sorted
+    tuple). ``AUC`` is the mean over episodes of the area under the mIoU-vs-annotations step curve
+    on [0, N] divided by N, where N (``df.attrs["auc_n"]``) is the most annotations of any ok
+    episode in the section (an episode's curve counts 0 before its first measurement and is held
+    after its last). Rows are sorted by mIoU (best first), then name. ``df.attrs`` holds task_id,
+    split, task_hash, protocol and auc_n.
+    """
+    task_id, split, task_hash, protocol = _section_info(records)
+    count_col, count_field = PROTOCOLS[protocol]
+    n_auc = auc_horizon(records)
+    columns = [*(m for m, _ in METRICS), count_col, "#Coll", "AUC"]
+    rows = []
+    for agent, recs in by_agent(records).items():
+        ok = [r for r in recs if r["status"] == "ok"]
+        values = {
+            **{col: [r["metrics"][f] for r in ok] for col, f in METRICS},
+            count_col: [r[count_field] for r in ok],
+            "#Coll": [r["n_collects"] for r in ok],
+            "AUC": [stats.step_auc(*ann_curve(r), n_auc) for r in ok] if n_auc > 0 else [],
+        }
+        row: dict[str, Any] = {"Method": agent}
+        for col in columns:
+            est = stats.bootstrap_ci(values[col], n_boot=n_boot, seed=seed)
+            row.update({col: est.value, f"{col}_lo": est.lo, f"{col}_hi": est.hi})
+        row.update(
+            ok=len(ok),
+            errors=len(recs) - len(ok),
+            privileged=tuple(sorted({p for r in recs for p in r["privileged"]})),
+        )
+        rows.append(row)
+    df = pd.DataFrame(rows)
+    df = df.sort_values(["mIoU", "Method"], ascending=[False, True], na_position="last", kind="mergesort")
+    df = df.reset_index(drop=True)
+    df.attrs.update(task_id=task_id, split=split, task_hash=task_hash, protocol=protocol, auc_n=n_auc)
+    return df
+
+
+def paired_table(
+    records: list[dict[str, Any]], reference: str, n_boot: int = stats.N_BOOT, seed: int = stats.SEED
+) -> pd.DataFrame:
+    """Per agent, the mean paired difference (agent - reference) in mIoU and Acc on shared episodes.
+
+    Only episodes that both agents finished ok are paired (by episode index); the others are
+    dropped and counted in ``dropped``. Columns: Method, ``d_mIoU``, ``d_mIoU_lo``, ``d_mIoU_hi``,
+    the same for Acc, ``pairs``, ``dropped``; same row order as ``summarize``.
+    """
+    _section_info(records)
+    agents = by_agent(records)
+    if reference not in agents:
+        raise ValueError(f"reference agent {reference!r} has no results here; agents: {', '.join(agents)}")
+
+    def scores(agent: str, field: str) -> dict[int, float]:
+        return {r["episode"]: r["metrics"][field] for r in agents[agent] if r["status"] == "ok"}
+
+    order = [m for m in summarize(records, n_boot=1, seed=seed)["Method"] if m != reference]
+    rows = []
+    for agent in order:
+        row: dict[str, Any] = {"Method": agent}
+        for col, field in METRICS:
+            pd_ = stats.paired_difference(
+                scores(agent, field), scores(reference, field), n_boot=n_boot, seed=seed
+            )
+            row.update({f"d_{col}": pd_.diff.value, f"d_{col}_lo": pd_.diff.lo, f"d_{col}_hi": pd_.diff.hi})
+        row.update(pairs=pd_.n_pairs, dropped=pd_.n_dropped)
+        rows.append(row)
+    df = pd.DataFrame(
+        rows,
+        columns=[
+            "Method",
+            *(f"d_{c}{s}" for c, _ in METRICS for s in ("", "_lo", "_hi")),
+            "pairs",
+            "dropped",
+        ],
+    )
+    df.attrs.update(reference=reference)
+    return df
+
+
+def fmt_interval(value: float, lo: float, hi: float, digits: int) -> str:
+    """``"0.439 [0.412, 0.466]"``; ``"-"`` when there is no estimate."""
+    if np.isnan(value):
+        return "-"
+    return f"{value:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
+
+
+def format_table(df: pd.DataFrame) -> pd.DataFrame:
+    """The display form of a ``summarize`` or ``paired_table`` frame: one string per cell.
+
+    Rates (mIoU, Acc, AUC and their differences) get 3 decimals, counts 1; intervals in brackets.
+    """
+    out: dict[str, list[str]] = {"Method": list(df["Method"])}
+    for col in df.columns:
+        if col == "Method" or col.endswith(("_lo", "_hi")):
+            continue
+        if f"{col}_lo" in df.columns:
+            digits = 1 if col.startswith("#") else 3
+            out[col] = [
+                fmt_interval(v, lo, hi, digits)
+                for v, lo, hi in zip(df[col], df[f"{col}_lo"], df[f"{col}_hi"], strict=True)
+            ]
+        elif col == "privileged":
+            out[col] = [", ".join(p) if p else "none" for p in df[col]]
+        else:
+            out[col] = [str(v) for v in df[col]]
+    return pd.DataFrame(out)
