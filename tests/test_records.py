@@ -103,7 +103,9 @@ def test_task_hash_mismatch_is_rejected_on_resume_and_within_a_file(tmp_path):
     with pytest.raises(RecordError, match="task hash h1, but the task now hashes to h2"):
         finished_keys(path, task_hash="h2")
     append(path, rec(1, task_hash="h2"))
-    with pytest.raises(RecordError, match=r"r\.jsonl:2: task_hash is 'h2' but the file's first record has 'h1'"):
+    with pytest.raises(
+        RecordError, match=r"r\.jsonl:2: task_hash is 'h2' but the file's first record has 'h1'"
+    ):
         read_results_file(path)
 
 
@@ -119,6 +121,10 @@ def test_find_results_files_is_sorted_and_rejects_a_missing_root(tmp_path):
     for task, agent in (("evl/FixedSteps-v0", "b"), ("evl/FixedBudget-v0", "a"), ("evl/FixedSteps-v0", "a")):
         append(results_path(tmp_path, task, agent, "val"), rec(0, task_id=task, agent=agent))
     rel = [p.relative_to(tmp_path).as_posix() for p in find_results_files(tmp_path)]
-    assert rel == ["evl__FixedBudget-v0/a/val.jsonl", "evl__FixedSteps-v0/a/val.jsonl", "evl__FixedSteps-v0/b/val.jsonl"]
+    assert rel == [
+        "evl__FixedBudget-v0/a/val.jsonl",
+        "evl__FixedSteps-v0/a/val.jsonl",
+        "evl__FixedSteps-v0/b/val.jsonl",
+    ]
     with pytest.raises(RecordError, match="no such results directory"):
         find_results_files(tmp_path / "nope")

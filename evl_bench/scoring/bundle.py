@@ -92,7 +92,7 @@ def make_bundle(results_dir: str | os.PathLike, agent: str, out: str | os.PathLi
 def _write_tar(out: Path, files: dict[str, bytes]) -> None:
     """A reproducible tar.gz: sorted members, zero times and owners."""
     out.parent.mkdir(parents=True, exist_ok=True)
-    with open(out, "wb") as f, gzip.GzipFile(fileobj=f, mode="wb", mtime=0) as gz:
+    with open(out, "wb") as f, gzip.GzipFile(filename="", fileobj=f, mode="wb", mtime=0) as gz:
         with tarfile.open(fileobj=gz, mode="w", format=tarfile.PAX_FORMAT) as tar:
             for name in sorted(files):
                 info = tarfile.TarInfo(name)

@@ -1,0 +1,386 @@
+"""Scorer, curves, bundles and leaderboard against hand-computed numbers."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from evl_bench.runner.records import EpisodeRecord, RecordError, append, results_path  # noqa: E402
+from evl_bench.scoring import stats  # noqa: E402
+from evl_bench.scoring.bundle import BundleError, make_bundle, verify_bundle  # noqa: E402
+from evl_bench.scoring.commands import register  # noqa: E402
+from evl_bench.scoring.curves import agent_curves, draw_curves, write_curves  # noqa: E402
+from evl_bench.scoring.leaderboard import load_results, render_leaderboard, write_leaderboard  # noqa: E402
+from evl_bench.scoring.tables import format_table, paired_table, protocol_of, summarize  # noqa: E402
+
+FS, FB = "evl/FixedSteps-v0", "evl/FixedBudget-v0"
+
+
+def rec(agent: str, episode: int, miou: float = 0.5, acc: float = 0.5, *, task_id: str = FS, split: str = "val",
+        n_ann: int = 4, n_coll: int = 2, n_steps: int = 256, curve: list[tuple] | None = None,
+        status: str = "ok", privileged: tuple[str, ...] = (), task_hash: str = "h1") -> dict:  # fmt: skip
+    """A record; ``curve`` as (step, n_ann, miou, acc) tuples, by default (0, 0, 0, 0) then the final point."""
+    if status == "error":
+        return EpisodeRecord(task_id, task_hash, split, episode, agent, status="error", error="boom",
+                             privileged=list(privileged)).to_dict()  # fmt: skip
+    pts = curve if curve is not None else [(0, 0, 0.0, 0.0), (n_steps, n_ann, miou, acc)]
+    return EpisodeRecord(
+        task_id, task_hash, split, episode, agent, metrics={"miou": miou, "acc": acc, "miou_top10": miou},
+        n_annotations=n_ann, n_collects=n_coll, n_steps=n_steps, privileged=list(privileged),
+        curve=[{"step": s, "n_ann": a, "n_coll": 0, "miou": m, "acc": c} for s, a, m, c in pts],
+    ).to_dict()  # fmt: skip
+
+
+def table_records() -> list[dict]:
+    return [
+        rec("a", 0, miou=0.2, acc=0.5, n_ann=4, n_coll=2),
+        rec("a", 1, miou=0.4, acc=0.7, n_ann=6, n_coll=2),
+        rec("a", 2, status="error"),
+        rec("sf", 0, miou=0.5, acc=0.8, n_ann=5, n_coll=3, privileged=("floor_plan",)),
+        rec("sf", 1, miou=0.5, acc=0.8, n_ann=5, n_coll=3, privileged=("floor_plan",)),
+        rec("b", 0, miou=0.3, acc=0.6, privileged=("depth", "pose")),
+        rec("b", 1, miou=0.3, acc=0.6, privileged=("depth", "pose")),
+    ]
+
+
+def write_results(root, records) -> None:
+    for r in records:
+        append(results_path(root, r["task_id"], r["agent"], r["split"]), r)
+
+
+def cli(argv: list[str], task_hash=None) -> int:
+    parser = argparse.ArgumentParser(prog="evl-bench")
+    register(parser.add_subparsers(dest="command", required=True), task_hash)
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+# ---- stats -----------------------------------------------------------------------------------
+
+
+def test_constant_sample_gives_a_point_interval_and_empty_gives_nan():
+    assert stats.bootstrap_ci([0.25, 0.25, 0.25]) == stats.Estimate(0.25, 0.25, 0.25, 3)
+    e = stats.bootstrap_ci([])
+    assert e.n == 0 and np.isnan(e.value) and np.isnan(e.lo)
+
+
+def test_bootstrap_interval_is_deterministic_and_brackets_the_mean():
+    x = [0.1, 0.5, 0.2, 0.9, 0.4]
+    a, b = stats.bootstrap_ci(x, seed=3), stats.bootstrap_ci(x, seed=3)
+    assert a == b and a.lo < a.value < a.hi and a.value == pytest.approx(0.42)
+    assert stats.bootstrap_ci(x, seed=4) != a
+    # Two values: resampled means are 0.2, 0.3 or 0.4, with P(0.2) = P(0.4) = 1/4 > 2.5 %.
+    assert stats.bootstrap_ci([0.2, 0.4]) == stats.Estimate(pytest.approx(0.3), 0.2, 0.4, 2)
+
+
+def test_stratified_bootstrap_keeps_each_stratum_size():
+    x, strata = [0.0, 0.0, 1.0, 1.0], ["h0", "h0", "h1", "h1"]
+    assert stats.bootstrap_ci(x, strata=strata) == stats.Estimate(0.5, 0.5, 0.5, 4)
+    plain = stats.bootstrap_ci(x)
+    assert plain.lo < 0.5 < plain.hi
+    with pytest.raises(ValueError, match="one label per episode"):
+        stats.bootstrap_ci(x, strata=["h0"])
+
+
+def test_iqm_is_the_mean_of_the_middle_half():
+    assert stats.iqm([8, 1, 7, 2, 6, 3, 5, 4]) == pytest.approx(4.5)
+    assert stats.iqm([1, 2, 3, 100]) == pytest.approx(2.5)
+
+
+def test_paired_difference_uses_shared_episodes_only():
+    scores = {0: 0.5, 1: 0.6, 2: 0.7}
+    ref = {1: 0.4, 2: 0.5, 3: 0.9}
+    pd_ = stats.paired_difference(scores, ref)
+    assert pd_.n_pairs == 2 and pd_.n_dropped == 2
+    assert (pd_.diff.value, pd_.diff.lo, pd_.diff.hi) == pytest.approx((0.2, 0.2, 0.2))
+
+
+def test_step_values_hold_the_last_measurement_at_or_before_each_point():
+    got = stats.step_values([0, 2, 2, 5], [0.1, 0.2, 0.3, 0.4], np.arange(7), fill=np.nan)
+    assert got.tolist() == pytest.approx([0.1, 0.1, 0.3, 0.3, 0.3, 0.4, 0.4])
+    got = stats.step_values([2], [0.5], np.arange(4), fill=-1.0)
+    assert got.tolist() == [-1.0, -1.0, 0.5, 0.5]
+    with pytest.raises(ValueError, match="non-decreasing"):
+        stats.step_values([2, 1], [0.1, 0.2], np.arange(3), fill=0.0)
+
+
+def test_auc_of_a_known_step_curve():
+    # 0.1 on [0, 2), 0.3 on [2, 5), 0.5 on [5, 10): (0.2 + 0.9 + 2.5) / 10.
+    assert stats.step_auc([0, 2, 5], [0.1, 0.3, 0.5], 10) == pytest.approx(0.36)
+    # fill 0 on [0, 1), 0.4 on [1, 3), 0.8 on [3, 4); a point at x_max adds no area.
+    assert stats.step_auc([1, 3, 4], [0.4, 0.8, 1.0], 4) == pytest.approx(0.4)
+    with pytest.raises(ValueError, match="x_max must be positive"):
+        stats.step_auc([0], [0.1], 0)
+
+
+# ---- tables ----------------------------------------------------------------------------------
+
+
+def test_protocol_comes_from_the_task_id_or_the_record():
+    assert protocol_of(FS) == "fixed_steps"
+    assert protocol_of("evl/FixedBudget-Tiny-v0") == "fixed_budget"
+    assert protocol_of("my/task", "fixed_budget") == "fixed_budget"
+    with pytest.raises(ValueError, match="cannot tell the protocol"):
+        protocol_of("evl/Other-v0")
+
+
+def test_table1_means_intervals_counts_and_order():
+    df = summarize(table_records())
+    assert list(df["Method"]) == ["sf", "a", "b"]  # mIoU 0.5, 0.3 (a before b by name), 0.3
+    a = df.set_index("Method").loc["a"]
+    assert (a["mIoU"], a["mIoU_lo"], a["mIoU_hi"]) == pytest.approx((0.3, 0.2, 0.4))
+    assert (a["Acc"], a["#Ann"], a["#Coll"]) == pytest.approx((0.6, 5.0, 2.0))
+    assert (a["ok"], a["errors"]) == (2, 1)  # the error episode is counted, not averaged
+    sf = df.set_index("Method").loc["sf"]
+    assert (sf["mIoU"], sf["mIoU_lo"], sf["mIoU_hi"]) == (0.5, 0.5, 0.5)
+    assert sf["privileged"] == ("floor_plan",) and df.set_index("Method").loc["b", "privileged"] == (
+        "depth",
+        "pose",
+    )
+    assert "#Steps" not in df.columns and df.attrs["protocol"] == "fixed_steps" and df.attrs["auc_n"] == 6
+    shown = format_table(df).set_index("Method")
+    assert shown.loc["a", "mIoU"] == "0.300 [0.200, 0.400]"
+    assert shown.loc["a", "#Ann"] == "5.0 [4.0, 6.0]"
+    assert shown.loc["sf", "privileged"] == "floor_plan" and shown.loc["a", "privileged"] == "none"
+
+
+def test_table2_has_steps_and_the_auc_over_annotations():
+    curve0 = [(0, 0, 0.0, 0.0), (10, 1, 0.2, 0.5), (30, 3, 0.6, 0.7)]  # AUC@4 = (0.2*2 + 0.6*1) / 4 = 0.25
+    curve1 = [(0, 0, 0.0, 0.0), (10, 2, 0.4, 0.6), (40, 4, 0.8, 0.9)]  # AUC@4 = (0.4*2) / 4 = 0.2
+    df = summarize([
+        rec("a", 0, miou=0.6, n_ann=3, n_steps=30, task_id=FB, curve=curve0),
+        rec("a", 1, miou=0.8, n_ann=4, n_steps=40, task_id=FB, curve=curve1),
+    ])  # fmt: skip
+    row = df.iloc[0]
+    assert "#Ann" not in df.columns and (row["#Steps"], row["#Coll"]) == pytest.approx((35.0, 2.0))
+    assert df.attrs["auc_n"] == 4 and row["AUC"] == pytest.approx(0.225)
+
+
+def test_a_section_mixing_task_versions_is_rejected():
+    with pytest.raises(RecordError, match=r"different task specs \{'h1': \['a'\], 'h2': \['b'\]\}"):
+        summarize([rec("a", 0), rec("b", 0, task_hash="h2")])
+
+
+def test_paired_table_drops_unmatched_and_failed_episodes():
+    records = [rec("a", e, miou=m) for e, m in ((0, 0.5), (1, 0.6), (2, 0.7))]
+    records += [
+        rec("ref", 1, miou=0.4),
+        rec("ref", 2, miou=0.5),
+        rec("ref", 3, miou=0.9),
+        rec("ref", 0, status="error"),
+    ]
+    df = paired_table(records, "ref")
+    assert list(df["Method"]) == ["a"]
+    row = df.iloc[0]
+    assert (row["d_mIoU"], row["d_mIoU_lo"], row["d_mIoU_hi"]) == pytest.approx((0.2, 0.2, 0.2))
+    assert (row["pairs"], row["dropped"]) == (2, 2)
+    assert format_table(df).iloc[0]["d_mIoU"] == "0.200 [0.200, 0.200]"
+    with pytest.raises(ValueError, match="reference agent 'x' has no results here; agents: a, ref"):
+        paired_table(records, "x")
+
+
+# ---- curves ----------------------------------------------------------------------------------
+
+
+def test_agent_curves_average_step_functions_where_all_episodes_are_measured():
+    recs = [
+        rec("a", 0, curve=[(0, 0, 0.0, 0.0), (2, 1, 0.4, 0.5)]),
+        rec("a", 1, curve=[(1, 0, 0.2, 0.3), (3, 1, 0.6, 0.7)]),
+    ]
+    m, lo, hi = agent_curves(recs, "step", "miou", np.arange(5), n_boot=200)["a"]
+    assert np.isnan(m[0]) and m[1:].tolist() == pytest.approx([0.1, 0.3, 0.5, 0.5])
+    assert np.all(lo[1:] <= m[1:]) and np.all(m[1:] <= hi[1:])
+    m_ann, _, _ = agent_curves(recs, "n_ann", "acc", np.arange(2), n_boot=200)["a"]
+    assert m_ann.tolist() == pytest.approx([0.15, 0.6])
+
+
+def test_curves_png_written_with_one_line_per_agent(tmp_path):
+    records = table_records()
+    fig, ax = plt.subplots()
+    draw_curves(ax, records, "n_ann", "miou", n_boot=50)
+    assert [line.get_label() for line in ax.get_lines()] == ["a", "b", "sf"]
+    plt.close(fig)
+    paths = write_curves(records + [rec("a", 0, task_id=FB)], tmp_path, n_boot=50)
+    assert [p.name for p in paths] == [
+        "evl__FixedBudget-v0__val__vs_steps.png", "evl__FixedBudget-v0__val__vs_annotations.png",
+        "evl__FixedSteps-v0__val__vs_steps.png", "evl__FixedSteps-v0__val__vs_annotations.png",
+    ]  # fmt: skip
+    for p in paths:
+        data = p.read_bytes()
+        assert data.startswith(b"\x89PNG") and len(data) > 1000
+
+
+# ---- leaderboard -----------------------------------------------------------------------------
+
+
+def test_leaderboard_is_byte_for_byte_reproducible_and_separates_the_floor_plan(tmp_path):
+    write_results(tmp_path / "r1", table_records())
+    write_results(tmp_path / "r2", list(reversed(table_records())))  # other line order, same files
+    out1, out2 = tmp_path / "L1.md", tmp_path / "L2.md"
+    assert write_leaderboard(tmp_path / "r1", out1, n_boot=200) == (out1, False)
+    first = out1.read_bytes()
+    assert write_leaderboard(tmp_path / "r1", out1, n_boot=200) == (out1, True)
+    assert out1.read_bytes() == first
+    write_leaderboard(tmp_path / "r2", out2, n_boot=200)
+    assert out2.read_bytes() == first
+    text = first.decode()
+    assert "## evl/FixedSteps-v0 · val" in text and "do not edit by hand" in text
+    assert "excluded from every mean" in text
+    comparable, with_map = text.split("### Agents with the floor plan")
+    assert "| 1 | a | 0.300 [0.200, 0.400] |" in comparable and "| 2 / 1 | none |" in comparable
+    assert "| 2 | b | 0.300 [0.300, 0.300] |" in comparable and "depth, pose" in comparable
+    assert "| 1 | sf | 0.500 [0.500, 0.500] |" in with_map and "sf" not in comparable
+    assert (
+        "| Rank | Method | mIoU | Acc | #Ann | #Coll | AUC@6 | Episodes (ok / errors) | Privileged |" in text
+    )
+
+
+def test_leaderboard_command_check_and_curves(tmp_path, capsys):
+    root = tmp_path / "results"
+    write_results(root, table_records())
+    assert cli(["leaderboard", "--results", str(root), "--n-boot", "100", "--check"]) == 1
+    assert "differs from what the result files give" in capsys.readouterr().err
+    assert (
+        cli(["leaderboard", "--results", str(root), "--n-boot", "100", "--curves", str(tmp_path / "png")])
+        == 0
+    )
+    md = (root / "LEADERBOARD.md").read_text()
+    assert f"`evl-bench leaderboard --results {root}`" in md
+    assert len(list((tmp_path / "png").glob("*.png"))) == 2
+    assert cli(["leaderboard", "--results", str(root), "--n-boot", "100", "--check"]) == 0
+    append(results_path(root, FS, "a", "val"), rec("a", 3, miou=0.9))
+    assert cli(["leaderboard", "--results", str(root), "--n-boot", "100", "--check"]) == 1
+    assert "+| 1 | a | " in capsys.readouterr().err  # the diff shows the new row
+
+
+def test_corrupt_results_file_gives_a_clear_error(tmp_path, capsys):
+    root = tmp_path / "results"
+    write_results(root, table_records())
+    path = results_path(root, FS, "b", "val")
+    path.write_bytes(path.read_bytes() + b"not json\n" + path.read_bytes())
+    with pytest.raises(RecordError, match=r"b/val\.jsonl:3: corrupt line"):
+        load_results(root)
+    assert cli(["leaderboard", "--results", str(root)]) == 2
+    assert "b/val.jsonl:3: corrupt line" in capsys.readouterr().err
+    assert not (root / "LEADERBOARD.md").exists()
+
+
+def test_score_command_prints_tables_and_paired_differences(tmp_path, capsys):
+    root = tmp_path / "results"
+    write_results(root, table_records())
+    assert (
+        cli(
+            [
+                "score",
+                "--results",
+                str(root),
+                "--task",
+                FS,
+                "--split",
+                "val",
+                "--reference",
+                "b",
+                "--n-boot",
+                "100",
+            ]
+        )
+        == 0
+    )
+    out = capsys.readouterr().out
+    assert "0.300 [0.200, 0.400]" in out and "paired differences vs b" in out
+    assert cli(["score", "--results", str(root), "--task", FB]) == 2
+    assert "no results for task evl/FixedBudget-v0" in capsys.readouterr().err
+
+
+# ---- bundles ---------------------------------------------------------------------------------
+
+
+@pytest.fixture
+def submission(tmp_path):
+    root = tmp_path / "mine"
+    write_results(root, [rec("mine", e, miou=0.1 * (e + 1)) for e in range(3)] + [rec("other", 0)])
+    write_results(root, [rec("mine", 0, task_id=FB, task_hash="hb")])
+    return root
+
+
+@pytest.mark.parametrize("name", ["bundle", "bundle.tar.gz"])
+def test_bundle_round_trip_and_task_hash_check(tmp_path, submission, name):
+    out = make_bundle(submission, "mine", tmp_path / name)
+    b = verify_bundle(out, task_hash={FS: "h1", FB: "hb"}.__getitem__)
+    assert b.agent == "mine" and len(b.records) == 4 and {r["agent"] for r in b.records} == {"mine"}
+    assert [f["path"] for f in b.manifest["files"]] == [
+        "results/evl__FixedBudget-v0/mine/val.jsonl", "results/evl__FixedSteps-v0/mine/val.jsonl"
+    ]  # fmt: skip
+    with pytest.raises(
+        BundleError, match="made with task evl/FixedSteps-v0 hashing to h1, but that task now hashes to h9"
+    ):
+        verify_bundle(out, task_hash={FS: "h9", FB: "hb"}.__getitem__)
+    with pytest.raises(BundleError, match="'evl/FixedSteps-v0' is not a registered task"):
+        verify_bundle(out, task_hash={FB: "hb"}.__getitem__)
+    with pytest.raises(BundleError, match="already exists"):
+        make_bundle(submission, "mine", out)
+
+
+def test_tar_bundle_is_reproducible(tmp_path, submission):
+    a = make_bundle(submission, "mine", tmp_path / "a.tar.gz").read_bytes()
+    assert make_bundle(submission, "mine", tmp_path / "b.tar.gz").read_bytes() == a
+
+
+def test_altered_or_incomplete_bundle_is_rejected(tmp_path, submission):
+    out = make_bundle(submission, "mine", tmp_path / "bundle")
+    f = out / "results/evl__FixedSteps-v0/mine/val.jsonl"
+    good = f.read_bytes()
+    f.write_bytes(good.replace(b'"miou":0.1', b'"miou":0.9'))
+    with pytest.raises(BundleError, match="does not match the manifest's .* changed after bundling"):
+        verify_bundle(out)
+    f.write_bytes(good)
+    (out / "results/extra.jsonl").write_bytes(good)
+    with pytest.raises(BundleError, match=r"unlisted: \['results/extra.jsonl'\], missing: \[\]"):
+        verify_bundle(out)
+    (out / "results/extra.jsonl").unlink()
+    (out / "manifest.json").write_text("{")
+    with pytest.raises(BundleError, match="not a bundle manifest"):
+        verify_bundle(out)
+    with pytest.raises(BundleError, match="a directory or a .tar.gz file"):
+        verify_bundle(tmp_path / "nothing.zip")
+
+
+def test_manifest_must_agree_with_the_records(tmp_path, submission):
+    out = make_bundle(submission, "mine", tmp_path / "bundle")
+    manifest = json.loads((out / "manifest.json").read_text())
+    manifest["files"][1]["episodes"] = 5
+    (out / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(BundleError, match="3 episodes, the manifest lists 5"):
+        verify_bundle(out)
+    manifest["files"][1]["episodes"], manifest["agent"] = 3, "someone"
+    (out / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(BundleError, match=r"records have agent \['mine'\], the manifest says 'someone'"):
+        verify_bundle(out)
+
+
+def test_leaderboard_includes_verified_bundles_and_rejects_duplicates(tmp_path, submission):
+    bundle = make_bundle(submission, "mine", tmp_path / "mine.tar.gz")
+    root = tmp_path / "results"
+    write_results(root, table_records())
+    records, verified = load_results(root, [bundle])
+    text = render_leaderboard(records, verified, n_boot=50)
+    assert "## evl/FixedBudget-v0 · val" in text and "| mine |" in text
+    assert "## Verified submitted bundles" in text and f"`{verified[0].digest[:16]}`" in text
+    assert render_leaderboard(*load_results(root, [bundle]), n_boot=50) == text
+    shutil.copytree(submission / "evl__FixedSteps-v0" / "mine", root / "evl__FixedSteps-v0" / "mine")
+    with pytest.raises(RecordError, match="results of agent 'mine' on evl/FixedSteps-v0 val also come from"):
+        load_results(root, [bundle])
+    # An unpacked bundle inside the results directory is not read as plain results.
+    shutil.rmtree(root / "evl__FixedSteps-v0" / "mine")
+    make_bundle(submission, "mine", root / "submissions" / "mine")
+    assert load_results(root)[0] == load_results(tmp_path / "results")[0]
+    assert all(r["agent"] != "mine" for r in load_results(root)[0])
+    assert cli(["leaderboard", "--results", str(root), "--bundle", str(bundle), "--n-boot", "50"]) == 0
