@@ -296,8 +296,11 @@ def test_score_command_prints_tables_and_paired_differences(tmp_path, capsys):
     )
     out = capsys.readouterr().out
     assert "0.300 [0.200, 0.400]" in out and "paired differences vs b" in out
-    assert cli(["score", "--results", str(root), "--task", FB]) == 2
-    assert "no results for task evl/FixedBudget-v0" in capsys.readouterr().err
+    write_results(root, [rec("a", 0, task_id=FB)])
+    assert cli(["score", "--results", str(root), "--reference", "b", "--n-boot", "10"]) == 0
+    assert "no paired differences: b has no results on evl/FixedBudget-v0 val" in capsys.readouterr().out
+    assert cli(["score", "--results", str(root), "--task", "evl/Nope-v0"]) == 2
+    assert "no results for task evl/Nope-v0" in capsys.readouterr().err
 
 
 # ---- bundles ---------------------------------------------------------------------------------

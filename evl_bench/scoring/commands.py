@@ -73,7 +73,9 @@ def cmd_score(args: argparse.Namespace, task_hash: Callable[[str], str] | None =
                 f"\n{task_id} {split} ({df.attrs['protocol']}; AUC over 0..{df.attrs['auc_n']} annotations)"
             )
             print(format_table(df).to_string(index=False))
-            if args.reference:
+            if args.reference and args.reference not in {r["agent"] for r in recs}:
+                print(f"\nno paired differences: {args.reference} has no results on {task_id} {split}")
+            elif args.reference:
                 print(f"\npaired differences vs {args.reference} (agent - reference, shared ok episodes)")
                 print(
                     format_table(paired_table(recs, args.reference, n_boot=args.n_boot)).to_string(

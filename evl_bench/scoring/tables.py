@@ -156,25 +156,19 @@ def paired_table(
         return {r["episode"]: r["metrics"][field] for r in agents[agent] if r["status"] == "ok"}
 
     order = [m for m in summarize(records, n_boot=1, seed=seed)["Method"] if m != reference]
+    columns = ["Method", *(f"d_{c}{s}" for c, _ in METRICS for s in ("", "_lo", "_hi")), "pairs", "dropped"]
     rows = []
     for agent in order:
         row: dict[str, Any] = {"Method": agent}
-        for col, field in METRICS:
-            pd_ = stats.paired_difference(
+        for col, field in METRICS:  # every metric is present in every ok episode: same pairs for all
+            diff = stats.paired_difference(
                 scores(agent, field), scores(reference, field), n_boot=n_boot, seed=seed
             )
-            row.update({f"d_{col}": pd_.diff.value, f"d_{col}_lo": pd_.diff.lo, f"d_{col}_hi": pd_.diff.hi})
-        row.update(pairs=pd_.n_pairs, dropped=pd_.n_dropped)
+            e = diff.diff
+            row.update({f"d_{col}": e.value, f"d_{col}_lo": e.lo, f"d_{col}_hi": e.hi})
+            row.update(pairs=diff.n_pairs, dropped=diff.n_dropped)
         rows.append(row)
-    df = pd.DataFrame(
-        rows,
-        columns=[
-            "Method",
-            *(f"d_{c}{s}" for c, _ in METRICS for s in ("", "_lo", "_hi")),
-            "pairs",
-            "dropped",
-        ],
-    )
+    df = pd.DataFrame(rows, columns=columns)
     df.attrs.update(reference=reference)
     return df
 
