@@ -68,6 +68,7 @@ def cli(argv: list[str], task_hash=None) -> int:
 
 def test_constant_sample_gives_a_point_interval_and_empty_gives_nan():
     assert stats.bootstrap_ci([0.25, 0.25, 0.25]) == stats.Estimate(0.25, 0.25, 0.25, 3)
+    assert stats.mean([0.2, 0.4, 0.9]) == pytest.approx(0.5) and np.isnan(stats.mean([]))
     e = stats.bootstrap_ci([])
     assert e.n == 0 and np.isnan(e.value) and np.isnan(e.lo)
 
