@@ -98,7 +98,16 @@ def cmd_bundle(args: argparse.Namespace) -> int:
     return 0
 
 
-def register(subparsers: argparse._SubParsersAction, task_hash: Callable[[str], str] | None = None) -> None:
+def registry_task_hash(task_id: str) -> str:
+    """The current spec hash of a registered task (KeyError for an unknown id)."""
+    from evl_bench.env.tasks import get_task
+
+    return get_task(task_id).spec_hash()
+
+
+def register(
+    subparsers: argparse._SubParsersAction, task_hash: Callable[[str], str] | None = registry_task_hash
+) -> None:
     """Add ``leaderboard``, ``score`` and ``bundle`` to an ``argparse`` subparsers object."""
 
     def common(p: argparse.ArgumentParser) -> None:
