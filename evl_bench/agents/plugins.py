@@ -1,0 +1,182 @@
+"""Finding agents: by entry-point name, by ``module:Class``, or by a path to a Python file.
+
+- ``random``: an entry point in the group ``evl_bench.agents`` (how installed packages offer agents:
+  ``[project.entry-points."evl_bench.agents"] my-agent = "my_pkg.agent:MyAgent"``).
+- ``my_pkg.agent:MyAgent``: any importable module and an attribute of it.
+- ``path/to/agent.py`` or ``path/to/agent.py:MyAgent``: a file; without ``:Class`` the file must define
+  exactly one agent class. The file's folder is put on ``sys.path`` so that it can import its siblings.
+
+The attribute is a class (or any zero-argument callable) that returns an agent.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import importlib.metadata
+import importlib.util
+import inspect
+import os
+import sys
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from evl_bench.agents.base import Agent, agent_problems, validate_agent
+
+GROUP = "evl_bench.agents"
+
+
+class PluginError(ImportError):
+    """An agent that cannot be found or loaded; the message says what to do."""
+
+
+@dataclass(frozen=True)
+class AgentRef:
+    """Where an agent comes from. ``spec`` is what the user typed; ``target`` is what loads it
+    (an absolute path for files, so that it loads the same from any working directory)."""
+
+    kind: str  # "entry-point" | "module" | "file"
+    spec: str
+    target: str
+    attr: str | None = None
+
+
+@dataclass(frozen=True)
+class AgentEntry:
+    """An installed agent (one entry point)."""
+
+    name: str
+    value: str
+    distribution: str | None
+
+
+def resolve(spec: str) -> AgentRef:
+    """Decide how ``spec`` is to be loaded (without importing anything)."""
+    if not spec or not spec.strip():
+        raise PluginError("empty agent reference; give an installed agent name, module:Class or path/to/file.py")
+    if ".py:" in spec or spec.endswith(".py") or Path(spec).is_file():
+        path, _, attr = spec.rpartition(".py:") if ".py:" in spec else (spec, "", "")
+        path = Path(path + ".py" if attr else path)
+        if not path.is_file():
+            raise PluginError(f"agent file {str(path)!r} does not exist")
+        return AgentRef("file", spec, str(path.resolve()), attr or None)
+    if ":" in spec:
+        module, _, attr = spec.partition(":")
+        if not module or not attr:
+            raise PluginError(f"agent reference {spec!r} must look like 'package.module:ClassName'")
+        return AgentRef("module", spec, module, attr)
+    return AgentRef("entry-point", spec, spec)
+
+
+def list_agents() -> list[AgentEntry]:
+    """The agents installed through the ``evl_bench.agents`` entry-point group, sorted by name."""
+    seen: dict[str, AgentEntry] = {}
+    for ep in importlib.metadata.entry_points(group=GROUP):
+        dist = getattr(ep, "dist", None)
+        seen.setdefault(ep.name, AgentEntry(ep.name, ep.value, dist.name if dist is not None else None))
+    return sorted(seen.values(), key=lambda e: e.name)
+
+
+def load_factory(ref: AgentRef | str) -> Any:
+    """Import what ``ref`` names and return the class / callable that makes the agent."""
+    ref = resolve(ref) if isinstance(ref, str) else ref
+    if ref.kind == "entry-point":
+        entries = {e.name: e for e in list_agents()}
+        if ref.target not in entries:
+            known = ", ".join(entries) or "none"
+            raise PluginError(
+                f"no installed agent named {ref.target!r} (installed: {known}); "
+                "give an entry-point name, package.module:ClassName or path/to/agent.py"
+            )
+        module_name, _, attr = entries[ref.target].value.partition(":")
+        module = _import_module(module_name.strip(), f"agent {ref.target!r} (entry point {entries[ref.target].value})")
+        return _get_attr(module, attr.strip(), ref.spec)
+    if ref.kind == "module":
+        return _get_attr(_import_module(ref.target, f"agent {ref.spec!r}"), ref.attr, ref.spec)
+    module = _import_file(Path(ref.target))
+    if ref.attr:
+        return _get_attr(module, ref.attr, ref.spec)
+    return _single_agent_class(module, ref.spec)
+
+
+def load_agent(ref: AgentRef | str) -> Agent:
+    """Load, construct and validate the agent that ``ref`` names."""
+    factory = load_factory(ref)
+    spec = ref if isinstance(ref, str) else ref.spec
+    try:
+        agent = factory()
+    except Exception as e:
+        raise PluginError(f"constructing agent {spec!r} failed:\n{traceback_tail(e)}") from e
+    validate_agent(agent)
+    return agent
+
+
+def traceback_tail(exc: BaseException, lines: int = 12) -> str:
+    """The last lines of ``exc``'s traceback, leaving out the frames of evl-bench's loader and of
+    importlib (so that what remains is the plugin's own code)."""
+    tb = exc.__traceback__.tb_next if exc.__traceback__ is not None else None  # the frame that caught it
+    text = traceback.format_exception(type(exc), exc, tb)
+    noise = ("<frozen importlib", f"{os.sep}importlib{os.sep}__init__.py")
+    kept = "".join(t for t in text if not any(n in t for n in noise)).rstrip().splitlines()
+    return "\n".join(kept[-lines:])
+
+
+def _import_module(name: str, what: str) -> Any:
+    try:
+        return importlib.import_module(name)
+    except ModuleNotFoundError as e:
+        missing = e.name or ""
+        if name == missing or name.startswith(missing + "."):
+            raise PluginError(f"{what}: no module named {missing!r}; is the package installed (pip install -e .)?") from e
+        raise PluginError(f"{what}: importing {name!r} failed:\n{traceback_tail(e)}") from e
+    except Exception as e:
+        raise PluginError(f"{what}: importing {name!r} failed:\n{traceback_tail(e)}") from e
+
+
+def _import_file(path: Path) -> Any:
+    digest = hashlib.sha1(str(path).encode()).hexdigest()[:10]
+    name = f"evl_bench_plugin_{path.stem}_{digest}"
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None:
+        raise PluginError(f"cannot load {str(path)!r} as a Python module")
+    module = importlib.util.module_from_spec(spec)
+    if str(path.parent) not in sys.path:
+        sys.path.insert(0, str(path.parent))
+    sys.modules[name] = module
+    try:
+        spec.loader.exec_module(module)
+    except Exception as e:
+        del sys.modules[name]
+        raise PluginError(f"importing agent file {str(path)!r} failed:\n{traceback_tail(e)}") from e
+    return module
+
+
+def _get_attr(module: Any, attr: str | None, spec: str) -> Any:
+    obj = getattr(module, attr, None) if attr else None
+    if obj is None:
+        defined = ", ".join(_classes(module)) or "no classes"
+        raise PluginError(f"agent {spec!r}: module {module.__name__!r} has no attribute {attr!r} (it defines: {defined})")
+    if not callable(obj):
+        raise PluginError(f"agent {spec!r}: {attr!r} is a {type(obj).__name__}, expected a class or factory function")
+    return obj
+
+
+def _classes(module: Any) -> list[str]:
+    return [n for n, c in vars(module).items() if inspect.isclass(c) and c.__module__ == module.__name__]
+
+
+def _single_agent_class(module: Any, spec: str) -> Any:
+    names = _classes(module)
+    agents = [n for n in names if not agent_problems(getattr(module, n))]
+    if len(agents) == 1:
+        return getattr(module, agents[0])
+    if not agents:
+        raise PluginError(
+            f"agent file {spec!r} defines no agent class (classes: {', '.join(names) or 'none'}); "
+            "an agent class has name, privileged, deterministic, reset() and act() — see docs/writing-an-agent.md"
+        )
+    raise PluginError(f"agent file {spec!r} defines several agent classes ({', '.join(agents)}); pick one with {spec}:ClassName")

@@ -1,0 +1,137 @@
+"""The ``evl-bench run`` and ``evl-bench agents`` subcommands.
+
+``register(subparsers)`` adds them to the CLI's parser; each sets ``func(args) -> int`` (the exit
+status). ``python -m evl_bench.runner.commands run ...`` runs them without the full CLI.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+from typing import Any
+
+from evl_bench.runner.episode import DEFAULT_ENV_MODULE
+
+EXIT_ERROR = 2
+
+
+def _positive(kind: type) -> Any:
+    def parse(text: str) -> Any:
+        value = kind(text)
+        if value <= 0:
+            raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+        return value
+
+    parse.__name__ = kind.__name__
+    return parse
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``run`` and ``agents`` subcommands to an ``argparse`` subparsers object."""
+    p = subparsers.add_parser(
+        "run",
+        help="run an agent on a task's episodes; one record per episode under --results",
+        description="Run an agent on episodes of a task and append one record per finished episode to "
+        "<results>/<task>/<agent>/<split>.jsonl. The agent runs in its own process.",
+    )
+    p.add_argument("--agent", required=True, help="an installed agent (see `evl-bench agents`), package.module:Class, or path/to/agent.py[:Class]")
+    p.add_argument("--task", required=True, help="task id, e.g. evl/FixedSteps-v0")
+    p.add_argument("--split", required=True, help="val or test")
+    p.add_argument("--episodes", help="episodes to run, e.g. 0-3,7 (default: all of the split)")
+    p.add_argument("--workers", type=_positive(int), default=1, help="episodes run in parallel (default 1)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local", help="local process pool or Ray actors")
+    p.add_argument("--address", help="join this Ray cluster (ray backend), e.g. auto or ray://head:10001")
+    p.add_argument("--resume", action="store_true", help="skip episodes already in the results file")
+    p.add_argument("--results", default="results", help="results folder (default: results)")
+    p.add_argument("--step-timeout", type=_positive(float), default=60.0, metavar="S", help="seconds the agent may take per reset()/act() (default 60)")
+    p.add_argument("--name", help="file the records under this name instead of the agent's own")
+    p.add_argument("--no-progress", action="store_true", help="no progress display")
+    p.add_argument("--ray-temp-dir", help="Ray's session folder when Ray is started here (default: Ray's)")
+    p.add_argument("--env-module", default=DEFAULT_ENV_MODULE, help=argparse.SUPPRESS)  # tests swap in a fake env
+    p.set_defaults(func=cmd_run)
+    a = subparsers.add_parser("agents", help="list the installed agents (entry points in group evl_bench.agents)")
+    a.set_defaults(func=cmd_agents)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from evl_bench.runner.run import RunConfig, RunError, run
+
+    console = Console(stderr=True)
+    config = RunConfig(
+        agent=args.agent, task_id=args.task, split=args.split, episodes=args.episodes, workers=args.workers,
+        backend=args.backend, address=args.address, resume=args.resume, results_dir=args.results,
+        step_timeout=args.step_timeout, name=args.name, progress=not args.no_progress,
+        ray_temp_dir=args.ray_temp_dir, env_module=args.env_module,
+    )  # fmt: skip
+    try:
+        summary = run(config, console=console)
+    except RunError as e:
+        console.print(f"[red]error:[/red] {e}", highlight=False)
+        return EXIT_ERROR
+    except KeyboardInterrupt:
+        console.print("interrupted; finished episodes are saved, rerun with --resume to continue")
+        return 130
+    skipped = f", {summary.n_skipped} already done" if summary.n_skipped else ""
+    console.print(
+        f"{summary.n_run} episodes in {summary.seconds:.1f} s: {summary.n_ok} ok, {summary.n_error} failed{skipped} -> {summary.path}",
+        highlight=False,
+    )
+    for line in summary.errors:
+        console.print(f"  [red]failed[/red] {line}", highlight=False)
+    return 1 if summary.n_error else 0
+
+
+def describe_agents() -> list[dict[str, str]]:
+    """One row per installed agent: name, target, distribution, privileged, deterministic, status
+    ("ok" or "broken", with the loading error under "error")."""
+    from evl_bench.agents.plugins import PluginError, list_agents, load_factory
+
+    rows = []
+    for entry in list_agents():
+        row = {"name": entry.name, "target": entry.value, "distribution": entry.distribution or "", "privileged": "?", "deterministic": "?", "status": "ok"}
+        try:
+            factory = load_factory(entry.name)
+        except PluginError as e:
+            row["status"] = "broken"
+            row["error"] = str(e)
+        else:
+            priv = getattr(factory, "privileged", None)
+            if isinstance(priv, (frozenset, set)):
+                row["privileged"] = ", ".join(sorted(priv)) or "-"
+            if isinstance(getattr(factory, "deterministic", None), bool):
+                row["deterministic"] = "yes" if factory.deterministic else "no"
+        rows.append(row)
+    return rows
+
+
+def cmd_agents(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    rows = describe_agents()
+    table = Table(title="installed agents (entry-point group evl_bench.agents)")
+    for col in ("name", "target", "distribution", "privileged", "deterministic", "status"):
+        table.add_column(col, overflow="fold")
+    for row in rows:
+        table.add_row(*(row[c] for c in ("name", "target", "distribution", "privileged", "deterministic", "status")))
+    console = Console()
+    console.print(table)
+    for row in rows:
+        if "error" in row:
+            console.print(f"[red]{row['name']}[/red]: {row['error']}", highlight=False)
+    if not rows:
+        print("no agents installed; run one from a file with --agent path/to/agent.py")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="evl-bench")
+    register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,108 @@
+"""The local backend: episodes run in this process (one worker) or in a pool of worker processes.
+
+Every worker holds one EpisodeWorker (so it loads the agent once) and its own environment; each
+agent lives in a process of its own below its worker. Records come back to the calling process,
+which alone writes the results file.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import signal
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from queue import Empty
+from typing import Any
+
+from evl_bench.agents.isolation import exit_with_parent
+from evl_bench.runner.episode import EpisodeWorker, Job, StepCallback
+
+RecordCallback = Callable[[dict[str, Any]], None]
+_STEP_REPORT_S = 0.1  # a pool worker reports its current step at most this often
+
+_worker: EpisodeWorker | None = None
+_queue: Any = None
+_last_report = 0.0
+
+
+def run_local(
+    job: Job,
+    episodes: Sequence[tuple[str, int]],
+    on_record: RecordCallback,
+    workers: int = 1,
+    on_step: StepCallback | None = None,
+    worker: EpisodeWorker | None = None,
+) -> None:
+    """Run ``episodes`` ((split, episode) pairs), calling ``on_record`` with each finished record.
+
+    ``worker`` lets a caller hand over an EpisodeWorker whose agent is already loaded (used when
+    ``workers == 1``).
+    """
+    if workers < 1:
+        raise ValueError(f"workers must be at least 1, got {workers}")
+    if workers == 1 or len(episodes) <= 1:
+        worker = worker or EpisodeWorker(job)
+        try:
+            for split, episode in episodes:
+                on_record(worker.run(split, episode, on_step))
+        finally:
+            worker.close()
+        return
+    if worker is not None:
+        worker.close()
+    ctx = multiprocessing.get_context("spawn")
+    queue = ctx.Queue()
+    pool = ProcessPoolExecutor(min(workers, len(episodes)), mp_context=ctx, initializer=_init_worker, initargs=(job, queue))
+    try:
+        pending = {pool.submit(_run_in_worker, split, episode) for split, episode in episodes}
+        while pending:
+            finished, pending = wait(pending, timeout=_STEP_REPORT_S, return_when=FIRST_COMPLETED)
+            _drain(queue, on_step)
+            for future in finished:
+                on_record(future.result())
+    except BaseException:
+        _terminate(pool)
+        raise
+    pool.shutdown()
+
+
+def _init_worker(job: Job, queue: Any) -> None:
+    global _worker, _queue
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops the pool
+    exit_with_parent()
+    _worker, _queue = EpisodeWorker(job), queue
+
+
+def _report_step(episode: int, step: int) -> None:
+    global _last_report
+    now = time.monotonic()
+    if now - _last_report >= _STEP_REPORT_S:
+        _last_report = now
+        _queue.put((episode, step))
+
+
+def _run_in_worker(split: str, episode: int) -> dict[str, Any]:
+    assert _worker is not None, "the pool worker was not initialised"
+    return _worker.run(split, episode, _report_step)
+
+
+def _drain(queue: Any, on_step: StepCallback | None) -> None:
+    while True:
+        try:
+            episode, step = queue.get_nowait()
+        except Empty:
+            return
+        if on_step is not None:
+            on_step(episode, step)
+
+
+def _terminate(pool: ProcessPoolExecutor) -> None:
+    """Stop the pool now, running episodes included (their agents exit with their worker)."""
+    processes = list(getattr(pool, "_processes", {}).values())  # no public API before Python 3.14
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in processes:
+        if p.is_alive():
+            p.kill()
+    for p in processes:
+        p.join()

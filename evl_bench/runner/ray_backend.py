@@ -1,0 +1,99 @@
+"""The Ray backend: one actor per worker loads the agent once and runs many episodes.
+
+``ray.init()`` starts Ray on this machine (``num_cpus=workers``) or, with ``address``, joins an
+existing cluster (every node needs evl-bench and the agent installed; an agent given as a file path
+must exist at that path on every node). Ray is imported only here, so it stays optional.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from typing import Any
+
+from evl_bench.runner.episode import EpisodeWorker, Job, StepCallback
+from evl_bench.runner.local import RecordCallback
+
+_POLL_S = 0.5  # how often running episodes are asked for their step
+
+
+class _RayWorker:
+    """An EpisodeWorker behind a threaded actor, so that ``progress()`` answers mid-episode."""
+
+    def __init__(self, job: Job):
+        self.worker = EpisodeWorker(job)
+        self.now: tuple[int, int] | None = None
+
+    def run(self, split: str, episode: int) -> dict[str, Any]:
+        try:
+            return self.worker.run(split, episode, self._step)
+        finally:
+            self.now = None
+
+    def _step(self, episode: int, step: int) -> None:
+        self.now = (episode, step)
+
+    def progress(self) -> tuple[int, int] | None:
+        return self.now
+
+    def close(self) -> None:
+        self.worker.close()
+
+
+def init_ray(workers: int, address: str | None = None, temp_dir: str | os.PathLike | None = None) -> bool:
+    """Start or join Ray unless it is already initialised; True if this call initialised it."""
+    try:
+        import ray
+    except ImportError:
+        raise RuntimeError("the ray backend needs Ray: pip install 'evl-bench[ray]'") from None
+    if ray.is_initialized():
+        return False
+    kwargs: dict[str, Any] = {"address": address, "include_dashboard": False, "log_to_driver": True}
+    if address is None:
+        kwargs["num_cpus"] = workers
+        if temp_dir is not None:
+            kwargs["_temp_dir"] = os.path.abspath(temp_dir)
+    ray.init(**kwargs)
+    return True
+
+
+def run_ray(
+    job: Job,
+    episodes: Sequence[tuple[str, int]],
+    on_record: RecordCallback,
+    workers: int = 1,
+    on_step: StepCallback | None = None,
+    address: str | None = None,
+    temp_dir: str | os.PathLike | None = None,
+) -> None:
+    """Run ``episodes`` on ``workers`` Ray actors, calling ``on_record`` with each finished record."""
+    if workers < 1:
+        raise ValueError(f"workers must be at least 1, got {workers}")
+    started = init_ray(workers, address, temp_dir)
+    import ray
+
+    actor_class = ray.remote(num_cpus=1, max_concurrency=2)(_RayWorker)
+    actors = [actor_class.remote(job) for _ in range(min(workers, len(episodes)))]
+    todo = list(reversed(episodes))
+    running: dict[Any, Any] = {}  # result ref -> actor
+    try:
+        for actor in actors:
+            if todo:
+                running[actor.run.remote(*todo.pop())] = actor
+        while running:
+            ready, _ = ray.wait(list(running), num_returns=1, timeout=_POLL_S)
+            if on_step is not None:
+                for now in ray.get([a.progress.remote() for a in running.values()]):
+                    if now is not None:
+                        on_step(*now)
+            for ref in ready:
+                actor = running.pop(ref)
+                on_record(ray.get(ref))
+                if todo:
+                    running[actor.run.remote(*todo.pop())] = actor
+        ray.get([a.close.remote() for a in actors])
+    finally:
+        for actor in actors:
+            ray.kill(actor)
+        if started:
+            ray.shutdown()

@@ -1,0 +1,177 @@
+"""A run: one agent on chosen episodes of one task and split, on a backend, into one results file.
+
+``run(RunConfig(...))`` is what ``evl-bench run`` calls. It resolves the task and the agent (the
+agent is loaded once in its own process to learn its name and privileged information), works out
+which episodes remain (``resume``), runs them on the chosen backend and appends one record per
+finished episode. Scripts that call it must guard their entry point with
+``if __name__ == "__main__":`` (workers are started with the spawn method).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from evl_bench.agents.base import valid_name
+from evl_bench.agents.isolation import AgentFailure, AgentProcess
+from evl_bench.agents.plugins import resolve
+from evl_bench.runner import records
+from evl_bench.runner.episode import DEFAULT_ENV_MODULE, EpisodeWorker, Job, env_module
+from evl_bench.runner.progress import RunProgress
+
+BACKENDS = ("local", "ray")
+
+
+class RunError(ValueError):
+    """A run that cannot start as asked; the message says why and what to do."""
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    agent: str
+    task_id: str
+    split: str
+    episodes: str | None = None  # "0-3,7"; None: all episodes of the split
+    workers: int = 1
+    backend: str = "local"
+    address: str | None = None  # Ray cluster address
+    resume: bool = False
+    results_dir: str | os.PathLike = "results"
+    step_timeout: float = 60.0
+    name: str | None = None  # file the records under this name instead of the agent's own
+    progress: bool = True
+    ray_temp_dir: str | os.PathLike | None = None
+    env_module: str = DEFAULT_ENV_MODULE
+
+
+@dataclass
+class RunSummary:
+    path: Path
+    agent: str
+    n_ok: int = 0
+    n_error: int = 0
+    n_skipped: int = 0
+    seconds: float = 0.0
+    errors: list[str] = field(default_factory=list)
+
+    @property
+    def n_run(self) -> int:
+        return self.n_ok + self.n_error
+
+
+def parse_episodes(text: str | None, n: int) -> list[int]:
+    """``"0-3,7"`` -> ``[0, 1, 2, 3, 7]`` (sorted, unique, each in ``range(n)``); None -> all."""
+    if text is None or text.strip() in ("", "all"):
+        return list(range(n))
+    out: set[int] = set()
+    for part in text.split(","):
+        m = re.fullmatch(r"\s*(\d+)\s*(?:-\s*(\d+)\s*)?", part)
+        if m is None:
+            raise RunError(f"bad episode list {text!r}: use numbers and ranges like 0-3,7")
+        lo, hi = int(m[1]), int(m[2] if m[2] is not None else m[1])
+        if hi < lo:
+            raise RunError(f"bad episode range {part.strip()!r}: the end is before the start")
+        if hi >= n:
+            raise RunError(f"episode {hi} does not exist: this split has episodes 0-{n - 1}")
+        out.update(range(lo, hi + 1))
+    return sorted(out)
+
+
+def _probe_agent(config: RunConfig) -> AgentProcess:
+    """Load the agent in its own process (which the first worker may then keep)."""
+    try:
+        ref = resolve(config.agent)
+    except ImportError as e:
+        raise RunError(str(e)) from None
+    agent = AgentProcess(ref, step_timeout=config.step_timeout)
+    try:
+        agent.start()
+    except AgentFailure as e:
+        raise RunError(f"cannot load agent {config.agent!r}: {e}") from None
+    return agent
+
+
+def prepare(config: RunConfig) -> tuple[Job, Path, list[int], list[int], AgentProcess]:
+    """Check the config; return the job, the results path, the episodes to run, the episodes
+    already done and the loaded agent."""
+    if config.backend not in BACKENDS:
+        raise RunError(f"unknown backend {config.backend!r}; choose one of {', '.join(BACKENDS)}")
+    if config.address is not None and config.backend != "ray":
+        raise RunError("--address is for the ray backend; add --backend ray")
+    if config.workers < 1:
+        raise RunError(f"workers must be at least 1, got {config.workers}")
+    try:
+        task = env_module(config.env_module).get_task(config.task_id)
+    except (KeyError, ValueError) as e:
+        raise RunError(str(e.args[0]) if e.args else str(e)) from None
+    if config.split not in task.splits:
+        raise RunError(f"task {config.task_id} has no split {config.split!r}; splits: {', '.join(task.splits)}")
+    episodes = parse_episodes(config.episodes, task.num_episodes(config.split))
+    agent = _probe_agent(config)
+    try:
+        assert agent.info is not None
+        name = config.name or agent.info.name
+        if not valid_name(name):
+            raise RunError(f"--name {name!r}: use letters, digits, '.', '_' or '-' (it names a folder)")
+        job = Job(
+            agent=agent.ref,
+            agent_name=name,
+            task_id=config.task_id,
+            task_hash=task.spec_hash(),
+            privileged=agent.info.privileged,
+            env_module=config.env_module,
+            step_timeout=config.step_timeout,
+        )
+        path = records.results_path(config.results_dir, config.task_id, name, config.split)
+        try:
+            finished = records.finished_keys(path, job.task_hash)
+        except records.RecordError as e:
+            raise RunError(str(e)) from None
+        done = [e for e in episodes if (config.split, e) in finished]
+        if done and not config.resume:
+            raise RunError(
+                f"{path} already holds {len(done)} of the requested episodes; "
+                "pass --resume to run only the missing ones, or move the file away to start over"
+            )
+    except BaseException:
+        agent.close()
+        raise
+    return job, path, [e for e in episodes if e not in done], done, agent
+
+
+def run(config: RunConfig, console: Any = None) -> RunSummary:
+    """Run the episodes that ``config`` asks for (see the module docstring)."""
+    job, path, todo, done, agent = prepare(config)
+    summary = RunSummary(path=path, agent=job.agent_name, n_skipped=len(done))
+    started = time.perf_counter()
+    desc = f"{job.agent_name} on {job.task_id} {config.split}"
+    with RunProgress(len(todo), desc, enabled=config.progress, console=console) as progress:
+
+        def on_record(d: dict[str, Any]) -> None:
+            records.append(path, d)
+            progress.done(d)
+            if d["status"] == "ok":
+                summary.n_ok += 1
+            else:
+                summary.n_error += 1
+                lines = d["error"].splitlines()
+                short = lines[0] if len(lines) == 1 else f"{lines[0]} ... {lines[-1].strip()}"
+                summary.errors.append(f"episode {d['episode']}: {short}")
+
+        items = [(config.split, e) for e in todo]
+        if config.backend == "ray":
+            agent.close()
+            from evl_bench.runner.ray_backend import run_ray
+
+            run_ray(job, items, on_record, config.workers, progress.step, config.address, config.ray_temp_dir)
+        else:
+            from evl_bench.runner.local import run_local
+
+            worker = EpisodeWorker(job, agent=agent)
+            run_local(job, items, on_record, config.workers, progress.step, worker=worker)
+    summary.seconds = time.perf_counter() - started
+    return summary
