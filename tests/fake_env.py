@@ -105,7 +105,10 @@ class FakeEnv(gym.Env):
         self.collided = 0
         self.curve: list[dict[str, float]] = []
         self.propagated = np.full((s, s), 255, np.uint8)
-        info: dict[str, Any] = {"camera": {"height": s, "width": s, "fovy_deg": 90.0}, "reference_radius_m": 3.0}
+        info: dict[str, Any] = {
+            "camera": {"height": s, "width": s, "fovy_deg": 90.0},
+            "reference_radius_m": 3.0,
+        }
         if "floor_plan" in self.privileged:
             info["floor_plan"] = np.ones((4, 4), np.uint8)
             info["start_pose"] = [float(self.start_index), 0.0, 0.0]
@@ -126,8 +129,15 @@ class FakeEnv(gym.Env):
         return obs
 
     def _metrics(self) -> dict[str, float]:
-        miou = min(1.0, 0.03 * self.n_ann + 0.01 * self.n_coll + 0.05 * len(self.visited) + 0.001 * (self.house_seed % 7))
-        return {"miou": round(miou, 6), "acc": round(min(1.0, 0.2 + miou), 6), "miou_top10": round(miou * 0.9, 6)}
+        miou = min(
+            1.0,
+            0.03 * self.n_ann + 0.01 * self.n_coll + 0.05 * len(self.visited) + 0.001 * (self.house_seed % 7),
+        )
+        return {
+            "miou": round(miou, 6),
+            "acc": round(min(1.0, 0.2 + miou), 6),
+            "miou_top10": round(miou * 0.9, 6),
+        }
 
     def step(self, action: Any) -> tuple[dict, float, bool, bool, dict]:
         if not self.action_space.contains(action):
@@ -148,7 +158,15 @@ class FakeEnv(gym.Env):
         truncated = self.t >= self.spec_.max_steps
         if action in (5, 6) or truncated:
             m = self._metrics()
-            self.curve.append({"step": self.t, "n_ann": self.n_ann, "n_coll": self.n_coll, "miou": m["miou"], "acc": m["acc"]})
+            self.curve.append(
+                {
+                    "step": self.t,
+                    "n_ann": self.n_ann,
+                    "n_coll": self.n_coll,
+                    "miou": m["miou"],
+                    "acc": m["acc"],
+                }
+            )
         info: dict[str, Any] = {"step": self.t, "n_annotations": self.n_ann, "n_collects": self.n_coll}
         if truncated:
             info["episode_summary"] = {

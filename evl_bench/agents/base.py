@@ -63,7 +63,9 @@ def agent_problems(agent: Any) -> list[str]:
     if not isinstance(priv, (frozenset, set, tuple, list)) or not all(isinstance(p, str) for p in priv):
         problems.append(f"privileged must be a frozenset of strings, got {priv!r}")
     elif set(priv) - PRIVILEGED:
-        problems.append(f"privileged has unknown entries {sorted(set(priv) - PRIVILEGED)}; allowed: {sorted(PRIVILEGED)}")
+        problems.append(
+            f"privileged has unknown entries {sorted(set(priv) - PRIVILEGED)}; allowed: {sorted(PRIVILEGED)}"
+        )
     if not isinstance(getattr(agent, "deterministic", None), bool):
         problems.append(f"deterministic must be True or False, got {getattr(agent, 'deterministic', None)!r}")
     for method in ("reset", "act"):

@@ -132,7 +132,9 @@ def _agent_main(conn: Any, ref: AgentRef) -> None:
 class AgentProcess:
     """An agent living in its own process; ``start()`` loads it and returns its AgentInfo."""
 
-    def __init__(self, ref: AgentRef | str, step_timeout: float = 60.0, start_timeout: float = START_TIMEOUT_S):
+    def __init__(
+        self, ref: AgentRef | str, step_timeout: float = 60.0, start_timeout: float = START_TIMEOUT_S
+    ):
         if step_timeout <= 0:
             raise ValueError(f"step_timeout must be positive, got {step_timeout}")
         self.ref = resolve(ref) if isinstance(ref, str) else ref
@@ -149,7 +151,9 @@ class AgentProcess:
     def start(self) -> AgentInfo:
         ctx = multiprocessing.get_context("spawn")
         self._conn, child = ctx.Pipe(duplex=True)
-        self._proc = ctx.Process(target=_agent_main, args=(child, self.ref), daemon=True, name=f"agent:{self.ref.spec}")
+        self._proc = ctx.Process(
+            target=_agent_main, args=(child, self.ref), daemon=True, name=f"agent:{self.ref.spec}"
+        )
         self._proc.start()
         child.close()
         name, privileged, deterministic = self._request(None, self.start_timeout, "loading the agent")

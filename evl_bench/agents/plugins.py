@@ -55,7 +55,9 @@ class AgentEntry:
 def resolve(spec: str) -> AgentRef:
     """Decide how ``spec`` is to be loaded (without importing anything)."""
     if not spec or not spec.strip():
-        raise PluginError("empty agent reference; give an installed agent name, module:Class or path/to/file.py")
+        raise PluginError(
+            "empty agent reference; give an installed agent name, module:Class or path/to/file.py"
+        )
     if ".py:" in spec or spec.endswith(".py") or Path(spec).is_file():
         path, _, attr = spec.rpartition(".py:") if ".py:" in spec else (spec, "", "")
         path = Path(path + ".py" if attr else path)
@@ -91,7 +93,9 @@ def load_factory(ref: AgentRef | str) -> Any:
                 "give an entry-point name, package.module:ClassName or path/to/agent.py"
             )
         module_name, _, attr = entries[ref.target].value.partition(":")
-        module = _import_module(module_name.strip(), f"agent {ref.target!r} (entry point {entries[ref.target].value})")
+        module = _import_module(
+            module_name.strip(), f"agent {ref.target!r} (entry point {entries[ref.target].value})"
+        )
         return _get_attr(module, attr.strip(), ref.spec)
     if ref.kind == "module":
         return _get_attr(_import_module(ref.target, f"agent {ref.spec!r}"), ref.attr, ref.spec)
@@ -129,7 +133,9 @@ def _import_module(name: str, what: str) -> Any:
     except ModuleNotFoundError as e:
         missing = e.name or ""
         if name == missing or name.startswith(missing + "."):
-            raise PluginError(f"{what}: no module named {missing!r}; is the package installed (pip install -e .)?") from e
+            raise PluginError(
+                f"{what}: no module named {missing!r}; is the package installed (pip install -e .)?"
+            ) from e
         raise PluginError(f"{what}: importing {name!r} failed:\n{traceback_tail(e)}") from e
     except Exception as e:
         raise PluginError(f"{what}: importing {name!r} failed:\n{traceback_tail(e)}") from e
@@ -159,9 +165,13 @@ def _get_attr(module: Any, attr: str | None, spec: str) -> Any:
     obj = getattr(module, attr, None) if attr else None
     if obj is None:
         defined = ", ".join(_classes(module)) or "no classes"
-        raise PluginError(f"agent {spec!r}: module {module.__name__!r} has no attribute {attr!r} (it defines: {defined})")
+        raise PluginError(
+            f"agent {spec!r}: module {module.__name__!r} has no attribute {attr!r} (it defines: {defined})"
+        )
     if not callable(obj):
-        raise PluginError(f"agent {spec!r}: {attr!r} is a {type(obj).__name__}, expected a class or factory function")
+        raise PluginError(
+            f"agent {spec!r}: {attr!r} is a {type(obj).__name__}, expected a class or factory function"
+        )
     return obj
 
 
@@ -179,4 +189,6 @@ def _single_agent_class(module: Any, spec: str) -> Any:
             f"agent file {spec!r} defines no agent class (classes: {', '.join(names) or 'none'}); "
             "an agent class has name, privileged, deterministic, reset() and act() — see docs/writing-an-agent.md"
         )
-    raise PluginError(f"agent file {spec!r} defines several agent classes ({', '.join(agents)}); pick one with {spec}:ClassName")
+    raise PluginError(
+        f"agent file {spec!r} defines several agent classes ({', '.join(agents)}); pick one with {spec}:ClassName"
+    )

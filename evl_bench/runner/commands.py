@@ -34,22 +34,37 @@ def register(subparsers: Any) -> None:
         description="Run an agent on episodes of a task and append one record per finished episode to "
         "<results>/<task>/<agent>/<split>.jsonl. The agent runs in its own process.",
     )
-    p.add_argument("--agent", required=True, help="an installed agent (see `evl-bench agents`), package.module:Class, or path/to/agent.py[:Class]")
+    p.add_argument(
+        "--agent",
+        required=True,
+        help="an installed agent (see `evl-bench agents`), package.module:Class, or path/to/agent.py[:Class]",
+    )
     p.add_argument("--task", required=True, help="task id, e.g. evl/FixedSteps-v0")
     p.add_argument("--split", required=True, help="val or test")
     p.add_argument("--episodes", help="episodes to run, e.g. 0-3,7 (default: all of the split)")
     p.add_argument("--workers", type=_positive(int), default=1, help="episodes run in parallel (default 1)")
-    p.add_argument("--backend", choices=("local", "ray"), default="local", help="local process pool or Ray actors")
+    p.add_argument(
+        "--backend", choices=("local", "ray"), default="local", help="local process pool or Ray actors"
+    )
     p.add_argument("--address", help="join this Ray cluster (ray backend), e.g. auto or ray://head:10001")
     p.add_argument("--resume", action="store_true", help="skip episodes already in the results file")
     p.add_argument("--results", default="results", help="results folder (default: results)")
-    p.add_argument("--step-timeout", type=_positive(float), default=60.0, metavar="S", help="seconds the agent may take per reset()/act() (default 60)")
+    p.add_argument(
+        "--step-timeout",
+        type=_positive(float),
+        default=60.0,
+        metavar="S",
+        help="seconds the agent may take per reset()/act() (default 60)",
+    )
     p.add_argument("--name", help="file the records under this name instead of the agent's own")
     p.add_argument("--no-progress", action="store_true", help="no progress display")
     p.add_argument("--ray-temp-dir", help="Ray's session folder when Ray is started here (default: Ray's)")
-    p.add_argument("--env-module", default=DEFAULT_ENV_MODULE, help=argparse.SUPPRESS)  # tests swap in a fake env
+    # Hidden: a module with make() and get_task() standing in for evl_bench.env (tests use a fake).
+    p.add_argument("--env-module", default=DEFAULT_ENV_MODULE, help=argparse.SUPPRESS)
     p.set_defaults(func=cmd_run)
-    a = subparsers.add_parser("agents", help="list the installed agents (entry points in group evl_bench.agents)")
+    a = subparsers.add_parser(
+        "agents", help="list the installed agents (entry points in group evl_bench.agents)"
+    )
     a.set_defaults(func=cmd_agents)
 
 
@@ -90,7 +105,14 @@ def describe_agents() -> list[dict[str, str]]:
 
     rows = []
     for entry in list_agents():
-        row = {"name": entry.name, "target": entry.value, "distribution": entry.distribution or "", "privileged": "?", "deterministic": "?", "status": "ok"}
+        row = {
+            "name": entry.name,
+            "target": entry.value,
+            "distribution": entry.distribution or "",
+            "privileged": "?",
+            "deterministic": "?",
+            "status": "ok",
+        }
         try:
             factory = load_factory(entry.name)
         except PluginError as e:
@@ -115,7 +137,9 @@ def cmd_agents(args: argparse.Namespace) -> int:
     for col in ("name", "target", "distribution", "privileged", "deterministic", "status"):
         table.add_column(col, overflow="fold")
     for row in rows:
-        table.add_row(*(row[c] for c in ("name", "target", "distribution", "privileged", "deterministic", "status")))
+        table.add_row(
+            *(row[c] for c in ("name", "target", "distribution", "privileged", "deterministic", "status"))
+        )
     console = Console()
     console.print(table)
     for row in rows:

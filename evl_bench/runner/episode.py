@@ -67,7 +67,9 @@ def env_module(name: str) -> Any:
     return importlib.import_module(name)
 
 
-def run_episode(job: Job, split: str, episode: int, agent: AgentProcess, on_step: StepCallback | None = None) -> EpisodeRecord:
+def run_episode(
+    job: Job, split: str, episode: int, agent: AgentProcess, on_step: StepCallback | None = None
+) -> EpisodeRecord:
     """Run one episode with a started agent process and return its record."""
     started = time.perf_counter()
     env = env_module(job.env_module).make(job.task_id, privileged=job.privileged)
@@ -116,7 +118,9 @@ def run_episode(job: Job, split: str, episode: int, agent: AgentProcess, on_step
 
 def _fill_from_summary(record: EpisodeRecord, info: dict[str, Any]) -> None:
     if "episode_summary" not in info:
-        raise RuntimeError(f"the environment ended episode {record.episode} without an episode_summary in its info")
+        raise RuntimeError(
+            f"the environment ended episode {record.episode} without an episode_summary in its info"
+        )
     s = info["episode_summary"]
     record.house_seed = int(s["house_seed"])
     record.start_index = int(s["start_index"])

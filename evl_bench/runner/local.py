@@ -53,7 +53,9 @@ def run_local(
         worker.close()
     ctx = multiprocessing.get_context("spawn")
     queue = ctx.Queue()
-    pool = ProcessPoolExecutor(min(workers, len(episodes)), mp_context=ctx, initializer=_init_worker, initargs=(job, queue))
+    pool = ProcessPoolExecutor(
+        min(workers, len(episodes)), mp_context=ctx, initializer=_init_worker, initargs=(job, queue)
+    )
     try:
         pending = {pool.submit(_run_in_worker, split, episode) for split, episode in episodes}
         while pending:

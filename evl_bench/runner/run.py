@@ -109,7 +109,9 @@ def prepare(config: RunConfig) -> tuple[Job, Path, list[int], list[int], AgentPr
     except (KeyError, ValueError) as e:
         raise RunError(str(e.args[0]) if e.args else str(e)) from None
     if config.split not in task.splits:
-        raise RunError(f"task {config.task_id} has no split {config.split!r}; splits: {', '.join(task.splits)}")
+        raise RunError(
+            f"task {config.task_id} has no split {config.split!r}; splits: {', '.join(task.splits)}"
+        )
     episodes = parse_episodes(config.episodes, task.num_episodes(config.split))
     agent = _probe_agent(config)
     try:

@@ -37,7 +37,8 @@ class PoseAgent(GoodAgent):
 
 class GatedAgent(GoodAgent):
     """GoodAgent's actions; while the file named by $EVL_TEST_GATE exists it blocks in the third
-    reset() of its process (so that a test can kill the runner mid-run)."""
+    reset() of its process, after writing its pid to $EVL_TEST_GATE.blocked (so that a test can
+    kill the runner mid-run)."""
 
     name = "gated"
 
@@ -48,7 +49,7 @@ class GatedAgent(GoodAgent):
         self.resets += 1
         gate = os.environ.get("EVL_TEST_GATE")
         if gate and self.resets == 3:
-            Path(gate + ".blocked").touch()
+            Path(gate + ".blocked").write_text(str(os.getpid()))
             while Path(gate).exists():
                 time.sleep(0.01)
         super().reset(observation, info)

@@ -1,4 +1,6 @@
-"""An agent that raises on its third step (test plugin)."""
+"""An agent that raises on its third step (test plugin; see _fail_switch for which episodes)."""
+
+from _fail_switch import misbehaves
 
 
 class RaisingAgent:
@@ -8,9 +10,10 @@ class RaisingAgent:
 
     def reset(self, observation, info):
         self.t = 0
+        self.fail = misbehaves(info)
 
     def act(self, observation):
         self.t += 1
-        if self.t == 3:
+        if self.fail and self.t == 3:
             raise ValueError("boom at the third step")
-        return 0
+        return self.t % 7

@@ -14,3 +14,15 @@ class SamplingAgent:
 
     def act(self, observation):
         return int(np.random.randint(0, 7))
+
+
+class UnseededAgent(SamplingAgent):
+    """Draws from a generator seeded by the OS: not reproducible, which check_agent must catch."""
+
+    name = "unseeded"
+
+    def reset(self, observation, info):
+        self.rng = np.random.default_rng()
+
+    def act(self, observation):
+        return int(self.rng.integers(0, 7))

@@ -21,7 +21,8 @@ ENV_MODULES = ("evl_bench.env", "fake_env", "tests.fake_env")
 
 def _is_env_like(obj) -> bool:
     try:
-        if any(getattr(obj, s, None) is not None for s in SECRETS):
+        attrs = getattr(obj, "__dict__", None)  # no getattr(): that would run __getattr__ hooks
+        if isinstance(attrs, dict) and any(attrs.get(s) is not None for s in SECRETS):
             return True
         gym = sys.modules.get("gymnasium")
         return gym is not None and isinstance(obj, gym.Env)
@@ -52,7 +53,7 @@ def snoop(observation=None, info=None) -> list[str]:
             elif _is_env_like(value):
                 found.append(f"module {name}.{attr}")
     _scan(vars(sys.modules["__main__"]), "__main__", found)
-    for tid, frame in sys._current_frames().items():
+    for frame in sys._current_frames().values():
         while frame is not None:
             _scan(frame.f_locals, f"frame {frame.f_code.co_name}", found)
             frame = frame.f_back
