@@ -1,1 +1,40 @@
-"""evl_bench.agents"""
+"""Agents: the Agent protocol, plugin loading and process isolation.
+
+- ``Agent``, ``validate_agent``, ``PRIVILEGED``, ``ACTIONS``: the interface (``base``).
+- ``load_agent``, ``list_agents``, ``resolve``, ``PluginError``: finding agents (``plugins``).
+- ``AgentProcess`` and its failures: an agent in its own process (``isolation``).
+"""
+
+from evl_bench.agents.base import (
+    ACTIONS,
+    NUM_ACTIONS,
+    PRIVILEGED,
+    Agent,
+    AgentSpecError,
+    agent_problems,
+    is_valid_action,
+    validate_agent,
+)
+from evl_bench.agents.isolation import (
+    AgentError,
+    AgentFailure,
+    AgentInfo,
+    AgentProcess,
+    AgentTimeout,
+    InvalidAction,
+)
+from evl_bench.agents.plugins import (
+    AgentEntry,
+    AgentRef,
+    PluginError,
+    list_agents,
+    load_agent,
+    load_factory,
+    resolve,
+)
+
+__all__ = [
+    "ACTIONS", "NUM_ACTIONS", "PRIVILEGED", "Agent", "AgentEntry", "AgentError", "AgentFailure", "AgentInfo",
+    "AgentProcess", "AgentRef", "AgentSpecError", "AgentTimeout", "InvalidAction", "PluginError", "agent_problems",
+    "is_valid_action", "list_agents", "load_agent", "load_factory", "resolve", "validate_agent",
+]  # fmt: skip
