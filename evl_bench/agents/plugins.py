@@ -58,7 +58,7 @@ def resolve(spec: str) -> AgentRef:
         raise PluginError(
             "empty agent reference; give an installed agent name, module:Class or path/to/file.py"
         )
-    if ".py:" in spec or spec.endswith(".py") or Path(spec).is_file():
+    if ".py:" in spec or spec.endswith(".py"):
         path, _, attr = spec.rpartition(".py:") if ".py:" in spec else (spec, "", "")
         path = Path(path + ".py" if attr else path)
         if not path.is_file():

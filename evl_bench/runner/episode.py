@@ -9,6 +9,7 @@ the environment itself are bugs of the benchmark and propagate.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib
 import importlib.metadata
@@ -52,15 +53,20 @@ def episode_seed(task_id: str, split: str, episode: int) -> int:
     return int(hashlib.sha256(f"{task_id}|{split}|{episode}".encode()).hexdigest()[:8], 16)
 
 
-def package_versions() -> dict[str, str]:
-    """Versions of Python and of the packages that decide an episode's outcome."""
+@functools.cache
+def _versions() -> tuple[tuple[str, str], ...]:
     out = {"python": platform.python_version()}
     for name in _VERSIONED:
         try:
             out[name] = importlib.metadata.version(name)
         except importlib.metadata.PackageNotFoundError:
             out[name] = "not installed"
-    return out
+    return tuple(out.items())
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of Python and of the packages that decide an episode's outcome."""
+    return dict(_versions())
 
 
 def env_module(name: str) -> Any:

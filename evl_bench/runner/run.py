@@ -95,9 +95,20 @@ def _probe_agent(config: RunConfig) -> AgentProcess:
     return agent
 
 
-def prepare(config: RunConfig) -> tuple[Job, Path, list[int], list[int], AgentProcess]:
-    """Check the config; return the job, the results path, the episodes to run, the episodes
-    already done and the loaded agent."""
+@dataclass
+class Plan:
+    """What a run will do: the job, where its records go, which episodes remain, which are done,
+    and the agent already loaded (to be handed to the first worker or closed)."""
+
+    job: Job
+    path: Path
+    todo: list[int]
+    done: list[int]
+    agent: AgentProcess
+
+
+def prepare(config: RunConfig) -> Plan:
+    """Check the config against the task, the agent and the results file (see RunError)."""
     if config.backend not in BACKENDS:
         raise RunError(f"unknown backend {config.backend!r}; choose one of {', '.join(BACKENDS)}")
     if config.address is not None and config.backend != "ray":
@@ -142,16 +153,17 @@ def prepare(config: RunConfig) -> tuple[Job, Path, list[int], list[int], AgentPr
     except BaseException:
         agent.close()
         raise
-    return job, path, [e for e in episodes if e not in done], done, agent
+    return Plan(job, path, [e for e in episodes if e not in done], done, agent)
 
 
 def run(config: RunConfig, console: Any = None) -> RunSummary:
     """Run the episodes that ``config`` asks for (see the module docstring)."""
-    job, path, todo, done, agent = prepare(config)
-    summary = RunSummary(path=path, agent=job.agent_name, n_skipped=len(done))
+    plan = prepare(config)
+    job, path, agent = plan.job, plan.path, plan.agent
+    summary = RunSummary(path=path, agent=job.agent_name, n_skipped=len(plan.done))
     started = time.perf_counter()
     desc = f"{job.agent_name} on {job.task_id} {config.split}"
-    with RunProgress(len(todo), desc, enabled=config.progress, console=console) as progress:
+    with RunProgress(len(plan.todo), desc, enabled=config.progress, console=console) as progress:
 
         def on_record(d: dict[str, Any]) -> None:
             records.append(path, d)
@@ -164,7 +176,7 @@ def run(config: RunConfig, console: Any = None) -> RunSummary:
                 short = lines[0] if len(lines) == 1 else f"{lines[0]} ... {lines[-1].strip()}"
                 summary.errors.append(f"episode {d['episode']}: {short}")
 
-        items = [(config.split, e) for e in todo]
+        items = [(config.split, e) for e in plan.todo]
         if config.backend == "ray":
             agent.close()
             from evl_bench.runner.ray_backend import run_ray
