@@ -20,13 +20,8 @@ from __future__ import annotations
 import re
 from typing import Any, Protocol, runtime_checkable
 
-#: The privileged information an agent may declare; everything else it sees is the image and the
-#: segmentations the environment gives every agent.
-PRIVILEGED: frozenset[str] = frozenset({"pose", "depth", "floor_plan"})
-#: Action ids of the ``Discrete(7)`` action space.
-ACTIONS: tuple[str, ...] = (
-    "MoveForward", "MoveLeft", "MoveRight", "RotateLeft", "RotateRight", "Annotate", "Collect",
-)  # fmt: skip
+from evl_bench.env.actions import ACTIONS, PRIVILEGED  # noqa: E402 - the env defines the action space
+
 NUM_ACTIONS: int = len(ACTIONS)
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
 
