@@ -299,3 +299,12 @@ def test_random_pose_lies_on_largest_component() -> None:
     for seed in range(10):
         p = g.random_pose(np.random.default_rng(seed))
         assert big[tuple(g.world_to_cell(p.xy))]
+
+
+def test_field_at_interpolates_between_cell_centres() -> None:
+    g = NavGrid.build([(0.0, 0.0, 4.0, 4.0)], [], agent_radius=0.0)
+    field = g.geodesic_from(g.cell_to_world((40, 10)))
+    a, b = g.cell_to_world((40, 30)), g.cell_to_world((40, 31))
+    assert g.field_at(field, a) == pytest.approx(field[40, 30])
+    assert g.field_at(field, (a + b) / 2) == pytest.approx((field[40, 30] + field[40, 31]) / 2)
+    assert g.field_at(field, (-3.0, 1.0)) == math.inf

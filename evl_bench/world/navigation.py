@@ -64,6 +64,21 @@ def spec_key(
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:16]
 
 
+def move_pose(pose: Pose2D, action: int) -> Pose2D:
+    """Pose after a movement action (0-4) on an obstacle-free floor: 0.25 m moves, 15 degree turns."""
+    action = int(action)
+    if action == ROTATE_LEFT:
+        return Pose2D(pose.x, pose.y, wrap_angle(pose.yaw + TURN_STEP_RAD))
+    if action == ROTATE_RIGHT:
+        return Pose2D(pose.x, pose.y, wrap_angle(pose.yaw - TURN_STEP_RAD))
+    if action not in _MOVE_OFFSETS:
+        raise ValueError(f"action {action} is not a movement action (0-4: {MOVEMENT_ACTIONS})")
+    heading = pose.yaw + _MOVE_OFFSETS[action]
+    return Pose2D(
+        pose.x + MOVE_STEP_M * math.cos(heading), pose.y + MOVE_STEP_M * math.sin(heading), pose.yaw
+    )
+
+
 class NavGrid:
     """Occupancy grid with movement, geodesic distances and pose sampling (see the module docstring)."""
 
@@ -207,18 +222,10 @@ class NavGrid:
         A translation whose straight segment leaves the free space is blocked: the pose is unchanged and
         ``collided`` is True. Rotations never collide.
         """
-        action = int(action)
-        if action == ROTATE_LEFT:
-            return Pose2D(pose.x, pose.y, wrap_angle(pose.yaw + TURN_STEP_RAD)), False
-        if action == ROTATE_RIGHT:
-            return Pose2D(pose.x, pose.y, wrap_angle(pose.yaw - TURN_STEP_RAD)), False
-        if action not in _MOVE_OFFSETS:
-            raise ValueError(f"action {action} is not a movement action (0-4: {MOVEMENT_ACTIONS})")
-        heading = pose.yaw + _MOVE_OFFSETS[action]
-        target = (pose.x + MOVE_STEP_M * math.cos(heading), pose.y + MOVE_STEP_M * math.sin(heading))
-        if not self.segment_free((pose.x, pose.y), target):
+        new = move_pose(pose, action)
+        if int(action) in _MOVE_OFFSETS and not self.segment_free((pose.x, pose.y), (new.x, new.y)):
             return pose, True
-        return Pose2D(target[0], target[1], pose.yaw), False
+        return new, False
 
     # ------------------------------------------------------------------ connectivity
     def _component_of(self, rc: np.ndarray) -> int:
@@ -267,6 +274,21 @@ class NavGrid:
         if not self._in_bounds(rc):
             return math.inf
         return float(self.geodesic_from(a)[tuple(rc)])
+
+    def field_at(self, field: np.ndarray, xy: Sequence[float] | np.ndarray) -> float:
+        """Bilinear value of a distance field at a world point (nearest cell where a neighbour is inf)."""
+        p = (np.asarray(xy, dtype=np.float64) - self.origin) / self.cell - 0.5  # in cell-centre units
+        c0, r0 = int(math.floor(p[0])), int(math.floor(p[1]))
+        fc, fr = p[0] - c0, p[1] - r0
+        h, w = self.shape
+        if 0 <= r0 and r0 + 1 < h and 0 <= c0 and c0 + 1 < w:
+            quad = field[r0 : r0 + 2, c0 : c0 + 2]
+            if np.all(np.isfinite(quad)):
+                top = quad[0, 0] * (1 - fc) + quad[0, 1] * fc
+                bottom = quad[1, 0] * (1 - fc) + quad[1, 1] * fc
+                return float(top * (1 - fr) + bottom * fr)
+        rc = self.world_to_cell(xy)
+        return float(field[tuple(rc)]) if self._in_bounds(rc) else math.inf
 
     def shortest_path(
         self, a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray

@@ -1,0 +1,179 @@
+"""Perception strategies of the pre-specified baselines and the base class that composes them with movement.
+
+Every baseline is a movement policy (which of the five movement actions to take) wrapped by a perception
+strategy (whether to take a perception action instead), as in the paper's section 3.1 and 4.5:
+
+- ``threshold``: Annotate when >= 85 % of the propagated labels are unknown; Collect when >= 30 % are
+  unknown and no Collect happened since the last Annotate (or the episode start, whose first view comes
+  with its ground truth). After Annotate the environment resets the propagated mask to ground truth (0 %
+  unknown); after Collect it keeps the mask, so without the once-per-annotation rule the agent would
+  Collect on every step between 30 % and 85 %. One Collect per Annotate is also what the paper's counts
+  show (Table 1: bounce 29.6 annotations / 26.0 collects, space filler 24.7 / 23.9, frontier 24.2 / 21.6;
+  fewer collects because the mask can jump from below 30 % to above 85 % in one move).
+- ``random``: each step, follow the movement policy with probability 0.8, Annotate with 0.1, Collect 0.1.
+
+The movement policy is queried only on steps where a movement is executed, and it is told whether its own
+previous movement collided (the flag is carried across perception steps).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Any
+
+import numpy as np
+
+from evl_bench.taxonomy import UNKNOWN
+from evl_bench.world.geometry import Pose2D
+
+MOVE_FORWARD, MOVE_LEFT, MOVE_RIGHT, ROTATE_LEFT, ROTATE_RIGHT, ANNOTATE, COLLECT = range(7)
+MOVEMENT_ACTIONS = (MOVE_FORWARD, MOVE_LEFT, MOVE_RIGHT, ROTATE_LEFT, ROTATE_RIGHT)
+
+
+def unknown_fraction(propagated: np.ndarray) -> float:
+    """Fraction of pixels of a propagated label map that are UNKNOWN (255)."""
+    propagated = np.asarray(propagated)
+    if propagated.size == 0:
+        raise ValueError("empty propagated label map")
+    return float(np.count_nonzero(propagated == UNKNOWN)) / propagated.size
+
+
+def as_pose(value: Any) -> Pose2D:
+    """Pose2D from a (x, y, yaw) array or list (the ``pose`` observation, the ``start_pose`` info)."""
+    flat = np.asarray(value, dtype=np.float64).ravel()
+    if flat.size != 3:
+        raise ValueError(f"a pose is (x, y, yaw), got {flat.size} values")
+    return Pose2D(float(flat[0]), float(flat[1]), float(flat[2]))
+
+
+class ThresholdPerception:
+    """Annotate at >= ``annotate_at`` unknown; Collect once per annotation cycle at >= ``collect_at``."""
+
+    name = "threshold"
+    deterministic = True
+
+    def __init__(self, collect_at: float = 0.30, annotate_at: float = 0.85) -> None:
+        if not 0.0 <= collect_at <= annotate_at <= 1.0:
+            raise ValueError(f"need 0 <= collect_at <= annotate_at <= 1, got {collect_at}, {annotate_at}")
+        self.collect_at, self.annotate_at = collect_at, annotate_at
+        self._collected = False
+
+    def reset(self, rng: np.random.Generator) -> None:
+        self._collected = False
+
+    def choose(self, observation: dict[str, Any]) -> int | None:
+        """ANNOTATE, COLLECT, or None to let the movement policy act."""
+        unknown = unknown_fraction(observation["propagated"])
+        if unknown >= self.annotate_at:
+            self._collected = False
+            return ANNOTATE
+        if unknown >= self.collect_at and not self._collected:
+            self._collected = True
+            return COLLECT
+        return None
+
+
+class RandomPerception:
+    """Annotate with probability ``p_annotate``, Collect with ``p_collect``, otherwise move."""
+
+    name = "random"
+    deterministic = False
+
+    def __init__(self, p_annotate: float = 0.1, p_collect: float = 0.1) -> None:
+        if p_annotate < 0 or p_collect < 0 or p_annotate + p_collect > 1:
+            raise ValueError(f"bad probabilities p_annotate={p_annotate}, p_collect={p_collect}")
+        self.p_annotate, self.p_collect = p_annotate, p_collect
+        self._rng = np.random.default_rng(0)
+
+    def reset(self, rng: np.random.Generator) -> None:
+        self._rng = rng
+
+    def choose(self, observation: dict[str, Any]) -> int | None:
+        u = self._rng.random()
+        if u < self.p_annotate:
+            return ANNOTATE
+        if u < self.p_annotate + self.p_collect:
+            return COLLECT
+        return None
+
+
+PERCEPTION_STRATEGIES = {"threshold": ThresholdPerception, "random": RandomPerception}
+
+
+def make_perception(name: str) -> ThresholdPerception | RandomPerception:
+    """Strategy by name ("threshold" or "random") with the paper's settings."""
+    try:
+        return PERCEPTION_STRATEGIES[name]()
+    except KeyError:
+        raise ValueError(
+            f"unknown perception strategy {name!r}; choose one of {sorted(PERCEPTION_STRATEGIES)}"
+        ) from None
+
+
+class BaselineAgent(ABC):
+    """Agent protocol implementation shared by the baselines: perception strategy + movement policy.
+
+    Subclasses set ``base_name``, ``privileged`` and ``movement_deterministic`` and implement
+    ``_reset_movement(observation, info)`` and ``_move(observation, collided) -> int`` (0-4); they may
+    override ``_observe(observation)``, which sees every observation (reset and each step).
+    The name is ``base_name`` for the threshold strategy and ``base_name+random`` otherwise.
+    Random streams restart from ``seed`` at every reset, so an episode does not depend on the ones before.
+    """
+
+    base_name = "baseline"
+    privileged: frozenset[str] = frozenset()
+    movement_deterministic = True
+
+    def __init__(self, perception: str = "threshold", seed: int = 0) -> None:
+        self.perception = make_perception(perception)
+        self.seed = int(seed)
+        self.name = self.base_name if perception == "threshold" else f"{self.base_name}+{perception}"
+        self.deterministic = self.movement_deterministic and self.perception.deterministic
+        self.rng = np.random.default_rng(self.seed)
+        self._awaiting_outcome = False
+        self._collided = False
+
+    def reset(self, observation: dict[str, Any], info: dict[str, Any]) -> None:
+        move_seq, perception_seq = np.random.SeedSequence(self.seed).spawn(2)
+        self.rng = np.random.default_rng(move_seq)
+        self.perception.reset(np.random.default_rng(perception_seq))
+        self._awaiting_outcome = False
+        self._collided = False
+        self._reset_movement(observation, info)
+        self._observe(observation)
+
+    def act(self, observation: dict[str, Any]) -> int:
+        self._note_outcome(observation)
+        self._observe(observation)
+        action = self.perception.choose(observation)
+        return self._next_move(observation) if action is None else action
+
+    def next_move(self, observation: dict[str, Any]) -> int:
+        """The movement policy's action alone (for agents that learn perception on top of a baseline)."""
+        self._note_outcome(observation)
+        self._observe(observation)
+        return self._next_move(observation)
+
+    def _note_outcome(self, observation: dict[str, Any]) -> None:
+        if self._awaiting_outcome:
+            self._collided = bool(observation.get("collided", 0))
+            self._awaiting_outcome = False
+
+    def _next_move(self, observation: dict[str, Any]) -> int:
+        collided, self._collided = self._collided, False
+        action = int(self._move(observation, collided))
+        if action not in MOVEMENT_ACTIONS:
+            raise RuntimeError(f"{type(self).__name__} returned {action}, not a movement action")
+        self._awaiting_outcome = True
+        return action
+
+    # ---------------------------------------------------------------- movement policy hooks
+    def _reset_movement(self, observation: dict[str, Any], info: dict[str, Any]) -> None:  # noqa: B027 (optional hook)
+        """Reset the movement policy's state at the start of an episode."""
+
+    def _observe(self, observation: dict[str, Any]) -> None:  # noqa: B027 (optional hook)
+        """See an observation (called at reset and on every step, perception steps included)."""
+
+    @abstractmethod
+    def _move(self, observation: dict[str, Any], collided: bool) -> int:
+        """Next movement action (0-4); ``collided`` tells whether the previous movement was blocked."""

@@ -1,0 +1,17 @@
+"""Random baseline: uniformly random movement actions (the paper's lower bound on exploration)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from baselines.perception import MOVEMENT_ACTIONS, BaselineAgent
+
+
+class RandomAgent(BaselineAgent):
+    """Picks one of the five movement actions uniformly at random each step."""
+
+    base_name = "random"
+    movement_deterministic = False
+
+    def _move(self, observation: dict[str, Any], collided: bool) -> int:
+        return int(self.rng.integers(len(MOVEMENT_ACTIONS)))

@@ -1,0 +1,140 @@
+"""Space filler baseline: a travelling-salesman path through a 1 m grid of nodes within the reference radius.
+
+Knows the floor plan (privileged ``floor_plan``: the environment's free grid, already inflated by the
+agent radius) and its start pose. At reset it
+
+1. places nodes: the start, plus for every 1 m x 1 m block of a lattice anchored at the start the free
+   cell closest to the block's lattice point among the cells within geodesic ``radius_m`` of the start
+   (a point on the floor that is reachable, as the paper's "sampling and reachability heuristic");
+2. orders them with fast-tsp over integer-centimetre geodesic distances as an open path that begins at
+   the start (a dummy node joined to the start at cost 0 and to every other node at the maximum cost
+   turns the solver's closed tour into a path with a free end);
+3. follows the geodesic shortest paths between consecutive nodes with :func:`baselines.pathing.descend`.
+
+It tracks its pose by dead reckoning (start pose, its own movements, the collision flag), which is
+exact because the environment's moves are deterministic; with a ``pose`` observation it uses that. After
+the last node it keeps rotating left.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import fast_tsp
+import numpy as np
+
+from baselines.pathing import descend
+from baselines.perception import ROTATE_LEFT, BaselineAgent, as_pose
+from evl_bench.world.geometry import MOVE_STEP_M
+from evl_bench.world.navigation import NavGrid, move_pose
+
+MAX_TSP_DISTANCE = 65535  # fast-tsp stores distances as uint16
+
+
+def place_nodes(grid: NavGrid, start_xy: np.ndarray, radius_m: float, spacing_m: float = 1.0) -> np.ndarray:
+    """Node positions (n, 2): the start first, then one node per lattice block reachable within the radius."""
+    field = grid.geodesic_from(start_xy)
+    rc = np.argwhere(field <= radius_m)
+    if len(rc) == 0:
+        raise ValueError(f"start {np.asarray(start_xy).tolist()} is not on the free floor")
+    xy = grid.cell_to_world(rc)
+    rel = (xy - np.asarray(start_xy)) / spacing_m
+    block = np.rint(rel).astype(np.int64)
+    offset = np.linalg.norm(rel - block, axis=1)
+    order = np.lexsort((offset, block[:, 1], block[:, 0]))
+    block, xy = block[order], xy[order]
+    first = np.ones(len(block), dtype=bool)
+    first[1:] = np.any(block[1:] != block[:-1], axis=1)
+    keep = first & np.any(block != 0, axis=1)
+    return np.vstack([np.asarray(start_xy, dtype=np.float64)[None], xy[keep]])
+
+
+def geodesic_matrix_cm(grid: NavGrid, nodes: np.ndarray) -> np.ndarray:
+    """Symmetric integer matrix of geodesic distances between nodes in centimetres (<= 65535)."""
+    fields = [grid.geodesic_from(p) for p in nodes]
+    cells = grid.world_to_cell(nodes)
+    d = np.array([[f[tuple(c)] for c in cells] for f in fields])
+    if not np.all(np.isfinite(d)):
+        raise ValueError("some nodes are not reachable from each other")
+    d = (d + d.T) / 2.0
+    return np.minimum(np.rint(d * 100.0), MAX_TSP_DISTANCE).astype(np.int64)
+
+
+def open_tour(dist: np.ndarray) -> list[int]:
+    """Order of all nodes starting at node 0 that (approximately) minimises the open path length."""
+    n = len(dist)
+    if n <= 2:
+        return list(range(n))
+    full = np.full((n + 1, n + 1), MAX_TSP_DISTANCE, dtype=np.int64)
+    full[:n, :n] = dist
+    full[n, n] = 0
+    full[n, 0] = full[0, n] = 0
+    tour = fast_tsp.find_tour(
+        full.tolist(), duration_seconds=math.inf, stop_when_converged=True, max_threads=1
+    )
+    i = tour.index(n)
+    path = tour[i + 1 :] + tour[:i]
+    if path[-1] == 0:
+        path.reverse()
+    j = path.index(0)
+    return path[j:] + path[:j]
+
+
+class SpaceFillerAgent(BaselineAgent):
+    """Follows the shortest open tour through a 1 m node grid within ``radius_m`` of the start."""
+
+    base_name = "space-filler"
+    privileged = frozenset({"floor_plan"})
+
+    def __init__(
+        self,
+        perception: str = "threshold",
+        seed: int = 0,
+        radius_m: float | None = None,
+        spacing_m: float = 1.0,
+        reach_m: float = MOVE_STEP_M,
+    ) -> None:
+        super().__init__(perception=perception, seed=seed)
+        self.radius_m, self.spacing_m, self.reach_m = radius_m, spacing_m, reach_m
+
+    def _reset_movement(self, observation: dict[str, Any], info: dict[str, Any]) -> None:
+        if "floor_plan" not in info or "start_pose" not in info:
+            raise ValueError("SpaceFillerAgent needs info['floor_plan'] and info['start_pose'] (privileged)")
+        plan = info["floor_plan"]
+        radius = self.radius_m if self.radius_m is not None else float(info.get("reference_radius_m", 5.0))
+        self.pose = as_pose(info["start_pose"])
+        self.grid = NavGrid(np.asarray(plan["free"], dtype=bool), float(plan["cell"]), plan["origin"])
+        nodes = place_nodes(self.grid, self.pose.xy, radius, self.spacing_m)
+        self.grid = NavGrid(self.grid.free, self.grid.cell, self.grid.origin, cache_size=len(nodes) + 1)
+        self.nodes = nodes[open_tour(geodesic_matrix_cm(self.grid, nodes))]
+        self.target = 1  # index into self.nodes; node 0 is the start
+        self.skipped: list[int] = []
+        self._last_move: int | None = None
+
+    def _move(self, observation: dict[str, Any], collided: bool) -> int:
+        if "pose" in observation:
+            self.pose = as_pose(observation["pose"])
+        elif self._last_move is not None and not collided:
+            self.pose = move_pose(self.pose, self._last_move)
+        action = self._follow()
+        self._last_move = action
+        return action
+
+    def _follow(self) -> int:
+        while self.target < len(self.nodes):
+            field = self.grid.geodesic_from(self.nodes[self.target])
+            if self.grid.field_at(field, self.pose.xy) <= self.reach_m:
+                self.target += 1
+                continue
+            action = descend(self.grid, field, self.pose)
+            if action is not None:
+                return action
+            self.skipped.append(self.target)
+            self.target += 1
+        return ROTATE_LEFT
+
+    @property
+    def done(self) -> bool:
+        """Whether every node of the tour has been reached (or skipped as unreachable by moves)."""
+        return self.target >= len(self.nodes)
