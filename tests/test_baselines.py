@@ -406,14 +406,16 @@ def test_tour_visits_every_reachable_node(world) -> None:
 def test_space_filler_episode_reaches_every_node(world) -> None:
     env = FakeEnv(*world, START, privileged=frozenset({"floor_plan"}))
     agent = SpaceFillerAgent(radius_m=2.5)
-    actions = run(agent, env, 400, radius=2.5)
+    actions = run(agent, env, 250, radius=2.5)
     assert agent.done and agent.skipped == []
     assert env.collisions == 0
     visited = np.array([p.xy for p in env.trajectory])
     for node in agent.nodes:
         assert np.linalg.norm(visited - node, axis=1).min() <= 0.25 + 1e-9
     assert ANNOTATE in actions and COLLECT in actions
-    assert actions[-5:] == [ROTATE_LEFT] * 5 or set(actions[-5:]) <= {ROTATE_LEFT, ANNOTATE, COLLECT}
+    assert set(actions[-60:]) == {ROTATE_LEFT, ANNOTATE, COLLECT}  # the tour is over: it rotates in place
+    replay = run(SpaceFillerAgent(radius_m=2.5), FakeEnv(*world, START, frozenset({"floor_plan"})), 250, 2.5)
+    assert replay == actions
 
 
 def test_space_filler_needs_the_floor_plan(world) -> None:
