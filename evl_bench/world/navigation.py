@@ -88,7 +88,7 @@ class NavGrid:
         cell: float,
         origin: Sequence[float],
         agent_radius: float = 0.0,
-        cache_size: int = 64,
+        cache_size: int = 32,
     ) -> None:
         free = np.asarray(free)
         if free.ndim != 2 or free.dtype != bool:
@@ -370,4 +370,4 @@ class NavGrid:
 
 
 _HOUSE_CACHE: OrderedDict[str, NavGrid] = OrderedDict()
-_HOUSE_CACHE_SIZE = 16
+_HOUSE_CACHE_SIZE = 4  # each grid may hold up to cache_size fields (~0.6 MB each for 200 m^2)
