@@ -15,6 +15,18 @@ BASELINES = {
     cls.base_name: cls for cls in (RandomAgent, RotateAgent, BounceAgent, FrontierAgent, SpaceFillerAgent)
 }
 
+
+
+def bounce_random_perception(**options) -> BounceAgent:
+    """Bounce with the random perception strategy (paper Table 5)."""
+    return BounceAgent(perception="random", **options)
+
+
+def space_filler_random_perception(**options) -> SpaceFillerAgent:
+    """Space filler with the random perception strategy (paper Table 4)."""
+    return SpaceFillerAgent(perception="random", **options)
+
+
 __all__ = [
     "BASELINES",
     "PERCEPTION_STRATEGIES",

@@ -116,8 +116,9 @@ class BaselineAgent(ABC):
     Subclasses set ``base_name``, ``privileged`` and ``movement_deterministic`` and implement
     ``_reset_movement(observation, info)`` and ``_move(observation, collided) -> int`` (0-4); they may
     override ``_observe(observation)``, which sees every observation (reset and each step).
-    The name is ``base_name`` for the threshold strategy and ``base_name+random`` otherwise.
-    Random streams restart from ``seed`` at every reset, so an episode does not depend on the ones before.
+    The name is ``base_name`` for the threshold strategy and ``base_name-random-perception`` otherwise.
+    Random streams restart at every reset from ``seed`` and the episode seed the runner passes in
+    ``info["seed"]``, so an episode depends on neither the episodes before it nor the process.
     """
 
     base_name = "baseline"
@@ -127,14 +128,15 @@ class BaselineAgent(ABC):
     def __init__(self, perception: str = "threshold", seed: int = 0) -> None:
         self.perception = make_perception(perception)
         self.seed = int(seed)
-        self.name = self.base_name if perception == "threshold" else f"{self.base_name}+{perception}"
+        self.name = self.base_name if perception == "threshold" else f"{self.base_name}-{perception}-perception"
         self.deterministic = self.movement_deterministic and self.perception.deterministic
         self.rng = np.random.default_rng(self.seed)
         self._awaiting_outcome = False
         self._collided = False
 
     def reset(self, observation: dict[str, Any], info: dict[str, Any]) -> None:
-        move_seq, perception_seq = np.random.SeedSequence(self.seed).spawn(2)
+        entropy = [self.seed] if "seed" not in info else [self.seed, int(info["seed"])]
+        move_seq, perception_seq = np.random.SeedSequence(entropy).spawn(2)
         self.rng = np.random.default_rng(move_seq)
         self.perception.reset(np.random.default_rng(perception_seq))
         self._awaiting_outcome = False

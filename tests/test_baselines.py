@@ -162,7 +162,7 @@ def test_protocol_attributes() -> None:
     for name, cls in BASELINES.items():
         agent = cls(seed=3)
         assert agent.name == name and agent.privileged == expected[name]
-        assert cls(perception="random").name == f"{name}+random"
+        assert cls(perception="random").name == f"{name}-random-perception"
         assert not cls(perception="random").deterministic
     assert RotateAgent().deterministic and not RandomAgent().deterministic and not BounceAgent().deterministic
     with pytest.raises(ValueError, match="unknown perception strategy 'learnt'"):
