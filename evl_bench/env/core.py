@@ -156,7 +156,7 @@ def body_observation(
     """The observation of body i (shared by the single- and the multi-agent env)."""
     body = ep.bodies[i]
     obs: dict[str, Any] = {
-        "image": body.frame.rgb,
+        "image": body.frame.rgb.copy(),
         "segmentation": ep.predict(body.frame.rgb),
         "propagated": body.propagated.astype(np.uint8),
         "collided": int(body.collided),
