@@ -1776,7 +1776,7 @@ def generate_house(seed: int, size: str = "full") -> HouseSpec:
             min_dim = 2.4
         else:
             n = int(rng.integers(4, 11))
-            area = float(np.clip(n * rng.uniform(14, 22), 60, 200))
+            area = float(np.clip(n * rng.uniform(14, 22), 62, 196))
             min_dim = 2.3
         aspect = float(rng.uniform(1.0, 1.6))
         w = round(math.sqrt(area * aspect), 1)
