@@ -428,7 +428,8 @@ def _plan_windows(rng: np.random.Generator, rooms: list[Room], w: float, d: floa
             count = 2 if (not small and length > 3 * ww + 1.5 and rng.random() < 0.5) else 1
             for k in range(count):
                 c = lo + length * (k + 1) / (count + 1) + float(rng.uniform(-0.2, 0.2))
-                sill = round(float(rng.uniform(1.2, 1.4) if small else rng.uniform(0.75, 0.95)), 2)
+                lo_sill = 1.2 if small else (1.0 if r.type == "kitchen" else 0.75)
+                sill = round(float(rng.uniform(lo_sill, lo_sill + 0.2)), 2)
                 top = round(float(rng.uniform(1.95, 2.2)), 2)
                 out.append(Window(i, side, round(c - ww / 2, 2), round(c + ww / 2, 2), sill, top))
     return out
@@ -1175,6 +1176,7 @@ class _Placer:
 
     def __init__(self, spec: HouseSpec, rng: np.random.Generator):
         self.spec, self.rng = spec, rng
+        self.checks = 0
         self.boxes: list[Box3] = []  # placed groups
         self.keepout: list[Box3] = []  # door approaches, window fronts, front clearances
         t, h = spec.wall_t, spec.wall_height
@@ -1192,16 +1194,12 @@ class _Placer:
         xs = (np.arange(self.nx) + 0.5) * GEN_CELL
         ys = (np.arange(self.ny) + 0.5) * GEN_CELL
         self.X, self.Y = np.meshgrid(xs, ys, indexing="ij")
-        self.floor = np.zeros((self.nx, self.ny), bool)
-        for x0, y0, x1, y1 in spec.floor_rects():
-            self.floor |= (self.X >= x0) & (self.X <= x1) & (self.Y >= y0) & (self.Y <= y1)
-        self.dist_free = {r: self._dist(self._blocked_mask(spec.footprints()), r) for r in GEN_AGENT_RADII}
-
-    def _blocked_mask(self, boxes) -> np.ndarray:
-        m = ~self.floor
-        for cx, cy, hx, hy, yaw in boxes:
-            m |= _obb_mask(self.X, self.Y, cx, cy, hx, hy, yaw)
-        return m
+        floor = np.zeros((self.nx, self.ny), bool)
+        for r in spec.floor_rects():
+            floor[_cells(r)] = True
+        for r in spec.wall_rects():  # no furniture yet: walls are all that blocks
+            floor[_cells(r)] = False
+        self.dist_free = {r: self._dist(~floor, r) for r in GEN_AGENT_RADII}
 
     @staticmethod
     def _dist(blocked: np.ndarray, r: float) -> np.ndarray:
@@ -1209,6 +1207,7 @@ class _Placer:
 
     def connected_with(self, g: Group) -> dict | None:
         """Free masks after adding g, or None if the walkable floor would split."""
+        self.checks += 1
         out = {}
         x0, y0, _, x1, y1, _ = g.aabb()
         for r, free in self.dist_free.items():
@@ -1246,36 +1245,26 @@ class _Placer:
     def against_wall(
         self, room: int, built, z0: float = 0.0, sides=None, front_clear=0.0, tries=12, blocks=True, u=None
     ) -> bool:
-        """Place a group with its back to one of the room's walls (random side and offset)."""
+        """Place a group with its back to a wall: candidate offsets every 10 cm on the given sides, in
+        random order; ``tries`` bounds the number of (costly) connectivity checks."""
         parts, hx, hy, height = built
-        x0, y0, x1, y1 = self.spec.rooms[room].rect
-        sides = list(sides or "SNWE")
-        for _ in range(tries):
-            side = sides[int(self.rng.integers(0, len(sides)))]
-            lo, hi = _side_span((x0, y0, x1, y1), side)
+        rect = self.spec.rooms[room].rect
+        cands = []
+        for side in sides or "SNWE":
+            lo, hi = _side_span(rect, side)
             if hi - lo < 2 * hx + 0.02:
                 continue
-            c = float(u if u is not None else self.rng.uniform(lo + hx + 0.01, hi - hx - 0.01))
-            c = round(min(max(c, lo + hx + 0.01), hi - hx - 0.01), 3)
-            off = hy + 0.005
-            x, y, yaw = {
-                "S": (c, y0 + off, 0.0), "N": (c, y1 - off, math.pi),
-                "W": (x0 + off, c, -math.pi / 2), "E": (x1 - off, c, math.pi / 2),
-            }[side]  # fmt: skip
-            lifted = _lift(parts, z0) if z0 else parts
-            g = Group(
-                parts[0].kind,
-                room,
-                round(x, 4),
-                round(y, 4),
-                yaw,
-                hx,
-                hy,
-                round(z0 + height, 4),
-                blocks,
-                lifted,
-                z0=z0,
-            )
+            a, b = lo + hx + 0.01, hi - hx - 0.01
+            us = [min(max(u, a), b)] if u is not None else list(np.arange(a, b, 0.1)) + [b]
+            cands += [(side, round(float(c), 3)) for c in us]
+        budget = self.checks + tries
+        for k in self.rng.permutation(len(cands)):
+            if self.checks >= budget:
+                break
+            side, c = cands[k]
+            g = _wall_group(self.spec, room, side, c, built, blocks, gap=0.005)
+            if z0:
+                g.parts, g.z0, g.height = _lift(parts, z0), z0, round(z0 + height, 4)
             if self.try_place(g, front_clear):
                 return True
         return False
@@ -1320,6 +1309,13 @@ def _wall_band(rect: Rect, side: str, u0: float, u1: float, depth: float) -> Rec
     }[side]
 
 
+def _cells(r: Rect):
+    """Index slices of the generator grid cells whose centres lie in the rect."""
+    i0, i1 = math.ceil(r[0] / GEN_CELL - 0.5 - 1e-9), math.floor(r[2] / GEN_CELL - 0.5 + 1e-9)
+    j0, j1 = math.ceil(r[1] / GEN_CELL - 0.5 - 1e-9), math.floor(r[3] / GEN_CELL - 0.5 + 1e-9)
+    return np.s_[max(i0, 0) : i1 + 1, max(j0, 0) : j1 + 1]
+
+
 def _obb_mask(X, Y, cx, cy, hx, hy, yaw) -> np.ndarray:
     c, s = math.cos(yaw), math.sin(yaw)
     dx, dy = X - cx, Y - cy
@@ -1351,9 +1347,10 @@ def _furnish(pl: _Placer, pal: _Palette, i: int, tiny: bool) -> None:
         return pl.against_wall(i, built, z0=z - built[3] / 2, blocks=False, tries=tries)
 
     if t == "living_room":
-        pl.against_wall(
-            i, b_sofa(pal, round(float(u(1.6, min(2.4, long_side - 1.0))), 2)), front_clear=0.9, tries=20
-        )
+        sw = round(float(u(1.6, max(1.6, min(2.4, long_side - 1.0)))), 2)
+        for w in sorted({sw, 1.6, 1.2}, reverse=True):
+            if pl.against_wall(i, b_sofa(pal, w), front_clear=0.8, tries=12):
+                break
         pl.free_standing(i, b_coffee_table(pal, 0.5, 0.3), margin=0.9)
         pl.against_wall(i, b_tv_stand(pal, round(float(u(1.2, 1.8)), 2)), front_clear=1.0)
         if not tiny:
@@ -1370,19 +1367,14 @@ def _furnish(pl: _Placer, pal: _Palette, i: int, tiny: bool) -> None:
         pl.against_wall(i, b_plant(pal))
         wall_deco(b_picture(pal, round(float(u(0.6, 1.2)), 2), round(float(u(0.5, 0.8)), 2)), 1.6)
     elif t == "kitchen":
-        w = round(float(min(long_side - 1.2, u(2.0, 3.4))), 2)
+        w0 = round(float(max(1.4, min(long_side - 1.2, u(2.0, 3.4)))), 2)
         side = "SN"[int(rng.integers(0, 2))] if x1 - x0 >= y1 - y0 else "WE"[int(rng.integers(0, 2))]
-        if pl.against_wall(i, b_counter(pal, max(w, 1.4), True, True), sides=side, front_clear=1.0, tries=20):
-            g = spec.groups[-1]
-            pl.against_wall(
-                i,
-                b_upper_cabinet(pal, round(max(w, 1.4) * 0.8, 2)),
-                z0=1.5,
-                sides=side,
-                blocks=False,
-                u=_along(g),
-                tries=3,
-            )
+        for w, sides in ((w0, side), (w0, "SNWE"), (1.4, "SNWE"), (1.0, "SNWE")):
+            if pl.against_wall(i, b_counter(pal, w, True, w >= 1.4), sides=sides, front_clear=1.0, tries=12):
+                g = spec.groups[-1]
+                upper = b_upper_cabinet(pal, round(w * 0.8, 2))
+                pl.against_wall(i, upper, z0=1.5, sides=_side_of(g), blocks=False, u=_along(g), tries=3)
+                break
         pl.against_wall(i, b_fridge(pal), front_clear=0.9, tries=20)
         if not tiny and room.area > 14 and rng.random() < 0.6:
             pl.free_standing(i, b_island(pal, round(float(u(1.2, 1.8)), 2)), margin=0.9)
@@ -1392,10 +1384,12 @@ def _furnish(pl: _Placer, pal: _Palette, i: int, tiny: bool) -> None:
             pl.against_wall(i, b_plant(pal))
     elif t == "bedroom":
         bw = round(float(_pick(rng, [0.9, 1.4, 1.6, 1.8])), 2)
-        if pl.against_wall(i, b_bed(pal, bw), front_clear=0.7, tries=25):
-            g = spec.groups[-1]
-            for s in (-1, 1):
-                _beside(pl, g, b_drawers(pal, 0.45, 0.5, "nightstand"), s)
+        for w in sorted({bw, min(bw, 1.4), 0.9}, reverse=True):
+            if pl.against_wall(i, b_bed(pal, w), front_clear=0.6, tries=20):
+                g = spec.groups[-1]
+                for s in (-1, 1):
+                    _beside(pl, g, b_drawers(pal, 0.45, 0.5, "nightstand"), s)
+                break
         pl.against_wall(i, b_wardrobe(pal, round(float(u(1.0, 1.6)), 2)), front_clear=0.8)
         pl.against_wall(
             i,
@@ -1818,14 +1812,14 @@ def generate_house(seed: int, size: str = "full") -> HouseSpec:
     height = round(float(rng.uniform(2.5, 2.8)), 2)
     for r in rooms:
         x0, y0, x1, y1 = r.rect
-        k = round(bright * (1.2 + 0.18 * r.area), 3)
+        k = round(bright * (0.7 + 0.1 * r.area), 3)
         lights.append(
             Light(
-                (round((x0 + x1) / 2, 3), round((y0 + y1) / 2, 3), round(height - 0.35, 3)),
+                (round((x0 + x1) / 2, 3), round((y0 + y1) / 2, 3), round(height - 1.0, 3)),
                 tuple(round(k * c, 3) for c in light_col),
             )
         )
-    amb = round(float(rng.uniform(0.25, 0.38)), 3)
+    amb = round(float(rng.uniform(0.38, 0.5)), 3)
     spec = HouseSpec(
         seed, size, w, d, height, t, rooms, doors, windows, [], lights, (amb, amb, round(amb * 1.02, 3)), {}
     )

@@ -62,24 +62,42 @@ class MeshBuilder:
             su, sv, ou, ov = 1.0, 1.0, 0.0, 0.0
         else:
             su, sv, ou, ov = la / tile, lb / tile, uv0[0] / tile, uv0[1] / tile
-        self.uv.append(np.array([[ou, -ov], [ou + su, -ov], [ou + su, -ov - sv], [ou, -ov - sv]]) + [0.0, 1.0])
+        self.uv.append(
+            np.array([[ou, -ov], [ou + su, -ov], [ou + su, -ov - sv], [ou, -ov - sv]]) + [0.0, 1.0]
+        )
         self.count += 1
 
     def box(self, center, half, tile: float | None) -> None:
         c, h = np.asarray(center, dtype=np.float64), np.asarray(half, dtype=np.float64)
         ex, ey, ez = np.eye(3) * (2 * h)[:, None]
-        faces = [((0, 0, 1), ex, ey), ((0, 0, -1), ey, ex), ((1, 0, 0), ey, ez), ((-1, 0, 0), -ey, ez), ((0, 1, 0), -ex, ez), ((0, -1, 0), ex, ez)]
+        faces = [
+            ((0, 0, 1), ex, ey),
+            ((0, 0, -1), ey, ex),
+            ((1, 0, 0), ey, ez),
+            ((-1, 0, 0), -ey, ez),
+            ((0, 1, 0), -ex, ez),
+            ((0, -1, 0), ex, ez),
+        ]
         for n, a, b in faces:
             p = c + np.asarray(n) * h - a / 2 - b / 2
             self.quad(p, a, b, tile)
 
     def arrays(self):
         v = np.concatenate(self.v).astype(np.float32)
-        tris = (np.arange(self.count)[:, None, None] * 4 + np.array([[0, 1, 2], [0, 2, 3]])[None]).reshape(-1, 3)
-        return v, tris.astype(np.uint32), np.concatenate(self.n).astype(np.float32), np.concatenate(self.uv).astype(np.float32)
+        tris = (np.arange(self.count)[:, None, None] * 4 + np.array([[0, 1, 2], [0, 2, 3]])[None]).reshape(
+            -1, 3
+        )
+        return (
+            v,
+            tris.astype(np.uint32),
+            np.concatenate(self.n).astype(np.float32),
+            np.concatenate(self.uv).astype(np.float32),
+        )
 
 
-def wall_pieces(length: float, height: float, holes: list[tuple[float, float, float, float]]) -> list[tuple[float, float, float, float]]:
+def wall_pieces(
+    length: float, height: float, holes: list[tuple[float, float, float, float]]
+) -> list[tuple[float, float, float, float]]:
     """Rectangles (u0, u1, z0, z1) covering [0, length] x [0, height] minus holes (u0, u1, z0, z1)."""
     cuts = sorted({0.0, length, *(min(max(x, 0.0), length) for h in holes for x in h[:2])})
     out = []
@@ -146,7 +164,9 @@ def room_structure(spec: HouseSpec, i: int) -> dict[str, MeshBuilder]:
         if i in (door.a, door.b):
             dx0, dy0, dx1, dy1 = door.rect
             if door.a == i:
-                floor.quad((dx0, dy0, 0), (dx1 - dx0, 0, 0), (0, dy1 - dy0, 0), mats[room.floor].tile_m, (dx0, dy0))
+                floor.quad(
+                    (dx0, dy0, 0), (dx1 - dx0, 0, 0), (0, dy1 - dy0, 0), mats[room.floor].tile_m, (dx0, dy0)
+                )
     return {"floor": floor, "ceiling": ceil, "wall": wall}
 
 
@@ -276,20 +296,28 @@ class HouseScene:
         for k, c in self._classes.items():
             self._lut[k] = c
         cfg = camera
-        self._cam = self.scene.add_camera("fpv", cfg.width, cfg.height, math.radians(cfg.fovy_deg), cfg.near, cfg.far)
+        self._cam = self.scene.add_camera(
+            "fpv", cfg.width, cfg.height, math.radians(cfg.fovy_deg), cfg.near, cfg.far
+        )
 
     # -- building --------------------------------------------------------------------------------
     def _material(self, name: str, mat: Material | None = None) -> sapien.render.RenderMaterial:
         if name not in self._materials:
             m = mat or self.spec.materials[name]
-            rm = sapien.render.RenderMaterial(base_color=[*m.color, 1.0], roughness=m.roughness, specular=m.specular)
+            rm = sapien.render.RenderMaterial(
+                base_color=[*m.color, 1.0], roughness=m.roughness, specular=m.specular
+            )
             if m.texture is not None:
                 tex = self._r.texture(m.texture)
                 rm.base_color_texture = tex
                 if m.emission > 0:
                     rm.emission_texture = tex
             if m.emission > 0:
-                rm.emission = [m.emission, m.emission, m.emission, 1.0] if m.texture else [*(c * m.emission for c in m.color), 1.0]
+                rm.emission = (
+                    [m.emission, m.emission, m.emission, 1.0]
+                    if m.texture
+                    else [*(c * m.emission for c in m.color), 1.0]
+                )
             self._materials[name] = rm
         return self._materials[name]
 
@@ -326,7 +354,9 @@ class HouseScene:
                 shapes = self._mesh_shapes(prim_meshes(part.prims, spec.materials), lambda k: k)
                 for q in part.prims:
                     if q.shape == "cylinder":
-                        s = sapien.render.RenderShapeCylinder(q.size[0], q.size[2], self._material(q.material))
+                        s = sapien.render.RenderShapeCylinder(
+                            q.size[0], q.size[2], self._material(q.material)
+                        )
                         s.local_pose = sapien.Pose(list(q.center), _UPRIGHT)
                     elif q.shape == "sphere":
                         s = sapien.render.RenderShapeSphere(q.size[0], self._material(q.material))
@@ -343,7 +373,11 @@ class HouseScene:
         mb = MeshBuilder()
         mb.box((2.0, 0.0, 1.25), (0.5, 0.5, 0.5), None)
         mat = Material((0.8, 0.3, 0.3))
-        self._entity("misc", [sapien.render.RenderShapeTriangleMesh(*mb.arrays(), self._material("box", mat))], sapien.Pose())
+        self._entity(
+            "misc",
+            [sapien.render.RenderShapeTriangleMesh(*mb.arrays(), self._material("box", mat))],
+            sapien.Pose(),
+        )
         self.scene.set_ambient_light([0.3, 0.3, 0.3])
         self.scene.add_point_light([0.0, 0.0, 2.5], [2.0, 2.0, 2.0], shadow=False)
 

@@ -127,7 +127,9 @@ def _tiles(rng, spec):
     v = np.arange(h)[:, None] * n / h
     u = np.arange(w)[None, :] * n / w
     tone = 0.92 + 0.16 * rng.random((n, n))
-    base = _shade(spec["color"], tone[v.astype(int) % n, u.astype(int) % n] * (0.95 + 0.05 * fractal(rng, h, w, 8, 3)))
+    base = _shade(
+        spec["color"], tone[v.astype(int) % n, u.astype(int) % n] * (0.95 + 0.05 * fractal(rng, h, w, 8, 3))
+    )
     gw = 0.04
     grout = (np.abs(v - np.round(v)) < gw) | (np.abs(u - np.round(u)) < gw)
     g = np.broadcast_to(_col(spec["grout"]), base.shape)
@@ -141,7 +143,11 @@ def _carpet(rng, spec):
 
 def _fabric(rng, spec):
     y, x = np.mgrid[0:SIZE, 0:SIZE]
-    weave = 0.5 + 0.25 * np.sin(x * np.pi / 2) * np.sign(np.sin(y * np.pi / 8 + 0.1)) + 0.25 * np.sin(y * np.pi / 2)
+    weave = (
+        0.5
+        + 0.25 * np.sin(x * np.pi / 2) * np.sign(np.sin(y * np.pi / 8 + 0.1))
+        + 0.25 * np.sin(y * np.pi / 2)
+    )
     f = 0.85 + 0.1 * weave + 0.1 * fractal(rng, SIZE, SIZE, 8, 2)
     return _shade(spec["color"], f)
 
@@ -155,7 +161,11 @@ def _wallpaper(rng, spec):
         gx, gy = (x * 8) % 1 - 0.5, (y * 8 + 0.5 * (np.floor(x * 8) % 2)) % 1 - 0.5
         t = ((gx**2 + gy**2) < 0.06).astype(float)
     else:  # soft damask-like motif
-        t = np.clip(np.sin(2 * np.pi * 4 * x) * np.sin(2 * np.pi * 4 * y) + 0.5 * np.cos(2 * np.pi * 8 * (x + y)), 0, 1)
+        t = np.clip(
+            np.sin(2 * np.pi * 4 * x) * np.sin(2 * np.pi * 4 * y) + 0.5 * np.cos(2 * np.pi * 8 * (x + y)),
+            0,
+            1,
+        )
     img = _mix(spec["color"], spec["color2"], 0.6 * t)
     return img * (0.95 + 0.05 * fractal(rng, SIZE, SIZE, 8, 2))[..., None]
 
@@ -184,7 +194,11 @@ def _painting(rng, spec):
     y, x = np.mgrid[0:h, 0:w] / h
     if style == 0:  # landscape bands
         horizon = 0.45 + 0.1 * (fractal(rng, 1, w, 4, 3)[0] - 0.5)
-        img = np.where((y < horizon)[..., None], _mix(pal[0], (0.95, 0.95, 1.0), y / horizon), _mix(pal[1], pal[2], (y - 0.45) * 1.8))
+        img = np.where(
+            (y < horizon)[..., None],
+            _mix(pal[0], (0.95, 0.95, 1.0), y / horizon),
+            _mix(pal[1], pal[2], (y - 0.45) * 1.8),
+        )
     elif style == 1:  # colour blocks
         img = np.empty((h, w, 3))
         img[:] = pal[0]
@@ -240,8 +254,12 @@ def _landscape(rng, spec):
         img[roof] = (0.5, 0.2, 0.15) if rng.random() < 0.6 else (0.3, 0.3, 0.33)
     trees = 0.52 + 0.1 * fractal(rng, 1, w, 32, 3)[0]
     tmask = (y > trees) & (y < 0.66)
-    img = np.where(tmask[..., None], _mix((0.12, 0.28, 0.1), (0.22, 0.4, 0.16), fractal(rng, h, w, 32, 2)), img)
-    img = np.where((y >= 0.66)[..., None], _mix((0.3, 0.48, 0.2), (0.38, 0.55, 0.25), fractal(rng, h, w, 32, 3)), img)
+    img = np.where(
+        tmask[..., None], _mix((0.12, 0.28, 0.1), (0.22, 0.4, 0.16), fractal(rng, h, w, 32, 2)), img
+    )
+    img = np.where(
+        (y >= 0.66)[..., None], _mix((0.3, 0.48, 0.2), (0.38, 0.55, 0.25), fractal(rng, h, w, 32, 3)), img
+    )
     return img
 
 

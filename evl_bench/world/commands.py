@@ -1,0 +1,77 @@
+"""`evl-bench doctor` and `evl-bench draw-house`: ``register(subparsers)`` adds both to an argparse CLI."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import re
+import subprocess
+import sys
+from importlib import metadata
+
+SETUP_FIX = "run scripts/setup.sh: needs mesa-vulkan-drivers >= 24 from bookworm-backports (Debian 12)"
+
+
+def register(subparsers) -> None:
+    """Add the world subcommands to an ``argparse`` subparsers object."""
+    p = subparsers.add_parser("doctor", help="check the render device, Mesa, SAPIEN and torch")
+    p.set_defaults(func=cmd_doctor)
+    p = subparsers.add_parser("draw-house", help="draw a house: floor plan and first-person views as PNG")
+    p.add_argument("--seed", type=int, required=True)
+    p.add_argument("--size", choices=("full", "tiny"), default="full")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--views", type=int, default=4)
+    p.add_argument("--res", type=int, default=256, help="view resolution in pixels")
+    p.set_defaults(func=cmd_draw_house)
+
+
+def _version(pkg: str) -> str:
+    try:
+        return metadata.version(pkg)
+    except metadata.PackageNotFoundError:
+        return "not installed"
+
+
+def mesa_version() -> str:
+    """The installed Mesa Vulkan driver version (dpkg), or 'unknown'."""
+    try:
+        out = subprocess.run(
+            ["dpkg-query", "-W", "-f=${Version}", "mesa-vulkan-drivers"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
+    except (OSError, subprocess.TimeoutExpired):
+        return "unknown"
+    m = re.match(r"(?:\d+:)?([\d.]+)", out.stdout.strip())
+    return m.group(1) if out.returncode == 0 and m else "unknown"
+
+
+def cmd_doctor(args: argparse.Namespace) -> int:
+    print(f"python       {platform.python_version()} ({platform.platform()})")
+    for pkg in ("sapien", "torch", "numpy", "gymnasium", "pettingzoo", "opencv-python-headless"):
+        print(f"{pkg:<12} {_version(pkg)}")
+    print(f"mesa vulkan  {mesa_version()}")
+    try:
+        from evl_bench.world import render
+
+        render.check_render_device()
+        print("render       ok: " + render.device_summary().strip().replace("\n", "; "))
+    except Exception as e:  # SAPIEN raises RuntimeError; a broken install may raise anything
+        print(f"render       FAILED: {e}", file=sys.stderr)
+        print(f"fix: {SETUP_FIX}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_draw_house(args: argparse.Namespace) -> int:
+    from evl_bench.world.draw import draw_house
+    from evl_bench.world.house import generate_house
+
+    spec = generate_house(args.seed, args.size)
+    paths = draw_house(spec, args.out, n_views=args.views, size=args.res)
+    print(json.dumps(spec.summary()))
+    for k, v in paths.items():
+        print(f"{k}: {v}")
+    return 0
