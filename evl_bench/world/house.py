@@ -1179,7 +1179,7 @@ class _Placer:
         self.checks = 0
         self.boxes: list[Box3] = []  # placed groups
         self.keepout: list[Box3] = []  # door approaches, window fronts, front clearances
-        t, h = spec.wall_t, spec.wall_height
+        h = spec.wall_height
         for d in spec.doors:
             x0, y0, x1, y1 = d.rect
             if d.axis == "x":
@@ -1197,32 +1197,29 @@ class _Placer:
         floor = np.zeros((self.nx, self.ny), bool)
         for r in spec.floor_rects():
             floor[_cells(r)] = True
-        for r in spec.wall_rects():  # no furniture yet: walls are all that blocks
-            floor[_cells(r)] = False
-        self.dist_free = {r: self._dist(~floor, r) for r in GEN_AGENT_RADII}
+        self.free = {r: floor.copy() for r in GEN_AGENT_RADII}
+        for box in spec.footprints():  # no furniture yet: walls are all that blocks
+            self._carve(self.free, box)
 
-    @staticmethod
-    def _dist(blocked: np.ndarray, r: float) -> np.ndarray:
-        return ~ndimage.binary_dilation(blocked, structure=_disk(r / GEN_CELL))
+    def _carve(self, free: dict, box) -> None:
+        """Clear (in place) the cells within agent radius of an oriented box, on each radius' grid."""
+        cx, cy, hx, hy, yaw = box
+        for r, m in free.items():
+            reach = math.hypot(hx, hy) + r
+            i0, i1 = max(0, int((cx - reach) / GEN_CELL)), min(self.nx, int((cx + reach) / GEN_CELL) + 2)
+            j0, j1 = max(0, int((cy - reach) / GEN_CELL)), min(self.ny, int((cy + reach) / GEN_CELL) + 2)
+            win = np.s_[i0:i1, j0:j1]
+            m[win] &= _box_distance(self.X[win], self.Y[win], box) > r
 
     def connected_with(self, g: Group) -> dict | None:
-        """Free masks after adding g, or None if the walkable floor would split."""
+        """Free masks after adding g, or None if the walkable floor would split (4-connected, as NavGrid)."""
         self.checks += 1
-        out = {}
-        x0, y0, _, x1, y1, _ = g.aabb()
-        for r, free in self.dist_free.items():
-            k = int(math.ceil(r / GEN_CELL)) + 1
-            i0, j0 = max(0, int(x0 / GEN_CELL) - k), max(0, int(y0 / GEN_CELL) - k)
-            i1, j1 = min(self.nx, int(x1 / GEN_CELL) + k + 1), min(self.ny, int(y1 / GEN_CELL) + k + 1)
-            win = np.s_[i0:i1, j0:j1]
-            add = _obb_mask(self.X[win], self.Y[win], g.x, g.y, g.hx, g.hy, g.yaw)
-            new = free.copy()
-            new[win] &= ~ndimage.binary_dilation(add, structure=_disk(r / GEN_CELL))
-            _, n = ndimage.label(new)
-            if n != 1:
+        new = {r: m.copy() for r, m in self.free.items()}
+        self._carve(new, (g.x, g.y, g.hx, g.hy, g.yaw))
+        for m in new.values():
+            if ndimage.label(m)[1] != 1:
                 return None
-            out[r] = new
-        return out
+        return new
 
     def try_place(self, g: Group, front_clear: float = 0.0) -> bool:
         box = g.aabb()
@@ -1235,7 +1232,7 @@ class _Placer:
             masks = self.connected_with(g)
             if masks is None:
                 return False
-            self.dist_free = masks
+            self.free = masks
         self.boxes.append(box)
         if front:
             self.keepout.append(front)
@@ -1316,17 +1313,13 @@ def _cells(r: Rect):
     return np.s_[max(i0, 0) : i1 + 1, max(j0, 0) : j1 + 1]
 
 
-def _obb_mask(X, Y, cx, cy, hx, hy, yaw) -> np.ndarray:
+def _box_distance(X, Y, box) -> np.ndarray:
+    """Euclidean distance from points to an oriented box (cx, cy, hx, hy, yaw); 0 inside."""
+    cx, cy, hx, hy, yaw = box
     c, s = math.cos(yaw), math.sin(yaw)
     dx, dy = X - cx, Y - cy
-    lx, ly = c * dx + s * dy, -s * dx + c * dy
-    return (np.abs(lx) <= hx) & (np.abs(ly) <= hy)
-
-
-def _disk(r_cells: float) -> np.ndarray:
-    k = int(math.ceil(r_cells))
-    a = np.arange(-k, k + 1)
-    return (a[:, None] ** 2 + a[None, :] ** 2) <= r_cells**2
+    u, v = c * dx + s * dy, -s * dx + c * dy
+    return np.hypot(np.maximum(np.abs(u) - hx, 0.0), np.maximum(np.abs(v) - hy, 0.0))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -1341,7 +1334,6 @@ def _furnish(pl: _Placer, pal: _Palette, i: int, tiny: bool) -> None:
     long_side = max(x1 - x0, y1 - y0)
     u = rng.uniform
     t = room.type
-    h = spec.wall_height
 
     def wall_deco(built, z, tries=8):
         return pl.against_wall(i, built, z0=z - built[3] / 2, blocks=False, tries=tries)
@@ -1839,4 +1831,4 @@ def generate_house(seed: int, size: str = "full") -> HouseSpec:
     for i in range(len(rooms)):
         _furnish(pl, pal, i, size == "tiny")
     spec.materials = pal.materials
-    return spec
+    return HouseSpec.from_json(spec.to_json())  # canonical form: exactly what a JSON round trip gives

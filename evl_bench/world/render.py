@@ -17,7 +17,7 @@ import sapien
 
 from evl_bench.taxonomy import CLASS_ID, UNKNOWN
 from evl_bench.world.geometry import CameraConfig, Pose2D
-from evl_bench.world.house import DOOR_HEIGHT, HouseSpec, Material, Prim
+from evl_bench.world.house import HouseSpec, Material, Prim
 from evl_bench.world.textures import texture_file
 
 OUTSIDE_MARGIN_M = 14.0
