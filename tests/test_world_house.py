@@ -81,7 +81,9 @@ def _aabb2(g):
 
 
 def _overlap(a, b, eps=1e-6):
-    return all(a[i] < b[i + len(a) // 2] - eps and b[i] < a[i + len(a) // 2] - eps for i in range(len(a) // 2))
+    return all(
+        a[i] < b[i + len(a) // 2] - eps and b[i] < a[i + len(a) // 2] - eps for i in range(len(a) // 2)
+    )
 
 
 def test_furniture_does_not_overlap_or_leave_its_room(houses):
@@ -108,7 +110,11 @@ def test_doors_connect_all_rooms_and_are_wide_enough(houses):
             for r in (d.a, d.b):  # the opening touches both rooms' floors
                 x0, y0, x1, y1 = h.rooms[r].rect
                 dx0, dy0, dx1, dy1 = d.rect
-                assert dx0 >= x0 - 1e-6 and dx1 <= x1 + 1e-6 if d.axis == "x" else dy0 >= y0 - 1e-6 and dy1 <= y1 + 1e-6
+                assert (
+                    dx0 >= x0 - 1e-6 and dx1 <= x1 + 1e-6
+                    if d.axis == "x"
+                    else dy0 >= y0 - 1e-6 and dy1 <= y1 + 1e-6
+                )
                 assert any(abs(a - b) < 1e-6 for a in (dy0, dy1, dx0, dx1) for b in (y0, y1, x0, x1))
             adj[d.a].add(d.b)
             adj[d.b].add(d.a)
