@@ -201,3 +201,40 @@ def test_house_textures_all_exist(tmp_path, monkeypatch):
     for m in h.materials.values():
         if m.texture is not None:
             make_texture(m.texture)  # every spec is a valid texture
+
+
+def test_importing_world_does_not_import_sapien():
+    code = "import sys, evl_bench.world, evl_bench.world.draw, evl_bench.world.commands; print('sapien' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+def test_doctor_fails_with_the_fix_when_no_render_device(monkeypatch, capsys):
+    import argparse
+
+    pytest.importorskip("sapien")
+    from evl_bench.world import commands, render
+
+    def broken():
+        raise RuntimeError("failed to find a rendering device")
+
+    monkeypatch.setattr(render, "check_render_device", broken)
+    assert commands.cmd_doctor(argparse.Namespace()) == 1
+    err = capsys.readouterr().err
+    assert (
+        "failed to find a rendering device" in err
+        and "scripts/setup.sh" in err
+        and "bookworm-backports" in err
+    )
+
+
+def test_commands_register_doctor_and_draw_house():
+    import argparse
+
+    from evl_bench.world import commands
+
+    ap = argparse.ArgumentParser()
+    commands.register(ap.add_subparsers())
+    a = ap.parse_args(["draw-house", "--seed", "3", "--out", "x"])
+    assert a.func is commands.cmd_draw_house and a.seed == 3 and a.size == "full"
+    assert ap.parse_args(["doctor"]).func is commands.cmd_doctor
