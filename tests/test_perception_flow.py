@@ -79,13 +79,20 @@ def test_geometric_pair_is_forward_backward_consistent():
 
 
 def test_behind_camera_is_nan_and_out_of_view():
-    flow, in_view = geometric_flow(np.ones((4, 4)), np.array([[2.0, 0, 2], [0, 2, 2], [0, 0, 1]]), _pose(), _pose(180))
+    flow, in_view = geometric_flow(
+        np.ones((4, 4)), np.array([[2.0, 0, 2], [0, 2, 2], [0, 0, 1]]), _pose(), _pose(180)
+    )
     assert np.isnan(flow).all() and not in_view.any()
 
 
 @pytest.mark.parametrize(
     ("pose_b", "max_epe"),
-    [(_pose(t=(0.25, 0.0, 0.0)), 0.3), (_pose(t=(0.0, 0.0, 0.25)), 0.5), (_pose(15.0), 1.6), (_pose(-15.0), 1.6)],
+    [
+        (_pose(t=(0.25, 0.0, 0.0)), 0.3),
+        (_pose(t=(0.0, 0.0, 0.25)), 0.5),
+        (_pose(15.0), 1.6),
+        (_pose(-15.0), 1.6),
+    ],
 )
 def test_dis_flow_close_to_geometric(pose_b, max_epe):
     """Stated accuracy on a 127 px textured plane 2 m away: mean end-point error below 0.3 px for a

@@ -102,7 +102,9 @@ def dis_flow(rgb_a: np.ndarray, rgb_b: np.ndarray, preset: str = "medium", align
         return flow
     shift = np.float32([[1, 0, dx], [0, 1, dy]])
     flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
-    shifted_b = cv2.warpAffine(gray_b, shift, gray_b.shape[::-1], flags=flags, borderMode=cv2.BORDER_REPLICATE)
+    shifted_b = cv2.warpAffine(
+        gray_b, shift, gray_b.shape[::-1], flags=flags, borderMode=cv2.BORDER_REPLICATE
+    )
     aligned = dis.calc(gray_a, shifted_b, None) + np.float32([dx, dy])
     if photometric_error(gray_a, gray_b, aligned) < photometric_error(gray_a, gray_b, flow):
         return aligned
