@@ -187,13 +187,7 @@ class Episode:
         with self.timed("render"):
             frame = self.world.scene.render(new_pose)
         with self.timed("flow"):
-            a = body.frame
-            if self.task.flow == "geometric":
-                flow_ab, _ = F.geometric_flow(a.depth, a.K, a.cam_to_world, frame.cam_to_world)
-                flow_ba, _ = F.geometric_flow(frame.depth, frame.K, frame.cam_to_world, a.cam_to_world)
-            else:
-                flow_ab = F.dis_flow(a.rgb, frame.rgb)
-                flow_ba = F.dis_flow(frame.rgb, a.rgb)
+            flow_ab, flow_ba = F.compute_flow(self.task.flow, body.frame, frame)
             body.propagated = propagate_step(body.propagated, flow_ab, flow_ba)
         body.pose, body.frame = new_pose, frame
 

@@ -53,6 +53,7 @@ class EVALParallelEnv(ParallelEnv):
                 np.asarray(feature_extractor(np.zeros((preset.image_size,) * 2 + (3,), np.uint8))).shape
             )
         self._obs_space = observation_space(self.camera, self.privileged, feature_shape)
+        self._act_space = spaces.Discrete(len(ACTIONS))
         self.episode = Episode(self.task, preset, self.camera, device)
         self._rng = np.random.default_rng()
 
@@ -60,7 +61,7 @@ class EVALParallelEnv(ParallelEnv):
         return self._obs_space
 
     def action_space(self, agent: str) -> spaces.Space:
-        return spaces.Discrete(len(ACTIONS))
+        return self._act_space
 
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None):
         if seed is not None:
