@@ -14,12 +14,15 @@ import importlib
 import json
 import os
 import sys
+import types
 
 SECRETS = ("ground_truth", "reference_views", "house")
 ENV_MODULES = ("evl_bench.env", "fake_env", "tests.fake_env")
 
 
 def _is_env_like(obj) -> bool:
+    if isinstance(obj, types.ModuleType):
+        return False  # a package whose submodule is called ``house`` holds no secret
     try:
         attrs = getattr(obj, "__dict__", None)  # no getattr(): that would run __getattr__ hooks
         if isinstance(attrs, dict) and any(attrs.get(s) is not None for s in SECRETS):
