@@ -1,0 +1,332 @@
+"""Train the RL agent of section 3.3 with recurrent PPO (sb3-contrib ``RecurrentPPO``).
+
+Reads top to bottom like the paper:
+1. hyper-parameters (one dataclass; the paper's values are the defaults: Adam lr 1e-4, batch 512 =
+   n_steps * n_envs, discount 0.99, 256-step episodes on the train houses, simulator flow);
+2. vectorised environments, each the env of a task wrapped for a variant (ablation);
+3. the policy: phi_img + phi_res -> LSTM(256) -> FC + 7-way softmax (``evl_bench.rl.policy``);
+4. the PPO loop, with learning curves (episode reward, mIoU, #Annotate, #Collect) to CSV and a
+   checkpoint every ``checkpoint_every`` updates; ``resume=True`` continues from the last one.
+
+The env is built by ``env_factory`` ("module:function" with ``evl_bench.env.make``'s signature), so
+tests use a fake env and the real run the real one.
+"""
+
+from __future__ import annotations
+
+import csv
+import functools
+import importlib
+import json
+import shutil
+import sys
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+from gymnasium.wrappers import FilterObservation
+from sb3_contrib import RecurrentPPO
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import CSVOutputFormat, HumanOutputFormat, Logger
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
+
+from evl_bench.rl.features import default_backbone_path
+from evl_bench.rl.policy import policy_kwargs, policy_observation_keys
+from evl_bench.rl.variants import ANNOTATE, COLLECT, ActionAdapter, AdaptedActions, Variant, get_variant
+
+META_FILE = "rl_meta.json"
+LATEST = "latest.zip"
+CURVES = "curves.csv"
+
+
+# 1. Hyper-parameters -----------------------------------------------------------------------------
+@dataclass
+class TrainConfig:
+    variant: str = "full"  # a name of evl_bench.rl.variants.VARIANTS
+    task_id: str = "evl/FixedSteps-v0"
+    env_factory: str = "evl_bench.env:make"  # "module:function"
+    env_preset: str | None = None  # the env's perception/render preset ("paper", "cpu", "tiny")
+    flow: str = "geometric"  # simulator flow in training (the paper); estimated flow at evaluation
+    max_steps: int = 256  # episode length in training
+    total_timesteps: int = 1_024_000  # the paper: 4k episodes of 256 steps
+    n_envs: int = 2
+    n_steps: int = 256  # rollout per env; n_steps * n_envs = 512 = the paper's batch
+    minibatch_size: int = 128
+    n_epochs: int = 4
+    learning_rate: float = 1e-4  # Adam
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.01
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    label_encoding: str = "colour"  # how S_t and P_t enter phi_img ("colour" | "onehot")
+    backbone_weights: str | None = None  # F_t backbone; None = the default train-split backbone
+    movement_policy: str | None = None  # "module:Class" followed by the learnt_perception variant
+    vec_env: str = "subproc"  # "subproc" | "dummy"
+    checkpoint_every: int = 10  # PPO updates
+    seed: int = 0
+    device: str = "auto"
+    out_dir: str = "runs/rl/full"
+    env_overrides: dict[str, Any] = field(default_factory=dict)
+    verbose: bool = True  # PPO statistics to stdout after each update
+
+    @property
+    def batch_size(self) -> int:
+        return self.n_steps * self.n_envs
+
+
+# Compute presets. "paper" is the paper's run; "cpu" is what 2 CPU cores can afford (see
+# docs/rl-agent.md for the cost estimate); "tiny" is for tests and smoke runs.
+SCALES: dict[str, TrainConfig] = {
+    "paper": TrainConfig(env_preset="paper", n_envs=4, n_steps=128),
+    "cpu": TrainConfig(env_preset="cpu", total_timesteps=51_200, n_envs=2, n_steps=256, checkpoint_every=5),
+    "tiny": TrainConfig(
+        env_preset="tiny", max_steps=32, total_timesteps=256, n_envs=2, n_steps=32, minibatch_size=32,
+        n_epochs=1, checkpoint_every=1, vec_env="dummy", out_dir="runs/rl/tiny", verbose=False,
+    ),
+}  # fmt: skip
+
+
+def make_config(scale: str = "cpu", **changes: Any) -> TrainConfig:
+    """A ``SCALES`` preset with ``changes`` applied (None values are ignored)."""
+    if scale not in SCALES:
+        raise KeyError(f"unknown scale {scale!r}; valid: {', '.join(SCALES)}")
+    cfg = replace(SCALES[scale], **{k: v for k, v in changes.items() if v is not None})
+    get_variant(cfg.variant)
+    if cfg.n_steps * cfg.n_envs % cfg.minibatch_size:
+        raise ValueError(
+            f"minibatch_size {cfg.minibatch_size} must divide n_steps * n_envs = {cfg.batch_size}"
+        )
+    return cfg
+
+
+def resolve(ref: str) -> Any:
+    """The object named by "module:attr"."""
+    module, sep, attr = ref.partition(":")
+    if not sep:
+        raise ValueError(f"expected 'module:attr', got {ref!r}")
+    return getattr(importlib.import_module(module), attr)
+
+
+# 2. Environments ---------------------------------------------------------------------------------
+class EpisodeStats(gym.Wrapper):
+    """Counts what the env really did; on the last step puts ``info["episode_stats"]``."""
+
+    def reset(self, **kwargs):
+        self._stats = {"reward": 0.0, "length": 0, "n_annotate": 0, "n_collect": 0}
+        self._terms: dict[str, float] = {}
+        return self.env.reset(**kwargs)
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        s = self._stats
+        s["reward"] += float(reward)
+        s["length"] += 1
+        s["n_annotate"] += int(action == ANNOTATE)
+        s["n_collect"] += int(action == COLLECT)
+        for k, v in info.get("reward_terms", {}).items():
+            self._terms[k] = self._terms.get(k, 0.0) + float(v)
+        if terminated or truncated:
+            miou = info.get("miou", float("nan"))
+            info = {
+                **info,
+                "episode_stats": {**s, "miou": float(miou), **{f"r_{k}": v for k, v in self._terms.items()}},
+            }
+        return obs, reward, terminated, truncated, info
+
+
+def env_overrides(cfg: TrainConfig, variant: Variant) -> dict[str, Any]:
+    """The keyword overrides passed to the env factory for a config and variant."""
+    out: dict[str, Any] = {
+        "features": variant.use_phi_res,
+        "exploration_reward": variant.exploration_reward,
+        "max_steps": cfg.max_steps,
+        "flow": cfg.flow,
+    }
+    if cfg.env_preset is not None:
+        out["preset"] = cfg.env_preset
+    if variant.use_phi_res:
+        out["backbone_weights"] = cfg.backbone_weights
+    return out | cfg.env_overrides
+
+
+def build_env(cfg: TrainConfig) -> gym.Env:
+    """One training env: task env -> episode stats -> variant's actions -> the policy's observation keys."""
+    variant = get_variant(cfg.variant)
+    env = resolve(cfg.env_factory)(cfg.task_id, **env_overrides(cfg, variant))
+    env = EpisodeStats(env)
+    movement = resolve(cfg.movement_policy)() if variant.fixed_movement and cfg.movement_policy else None
+    env = AdaptedActions(env, ActionAdapter(variant, movement))
+    keys = policy_observation_keys(variant.use_phi_img, variant.use_phi_res, variant.use_propagated)
+    return FilterObservation(env, list(keys))
+
+
+def make_vec_env(cfg: TrainConfig) -> VecEnv:
+    fns = [functools.partial(build_env, cfg) for _ in range(cfg.n_envs)]
+    venv = SubprocVecEnv(fns) if cfg.vec_env == "subproc" and cfg.n_envs > 1 else DummyVecEnv(fns)
+    venv.seed(cfg.seed)
+    return venv
+
+
+# 3. The policy (the paper's network) -------------------------------------------------------------
+def make_model(cfg: TrainConfig, venv: VecEnv) -> RecurrentPPO:
+    v = get_variant(cfg.variant)
+    return RecurrentPPO(
+        "MultiInputLstmPolicy",
+        venv,
+        learning_rate=cfg.learning_rate,
+        n_steps=cfg.n_steps,
+        batch_size=cfg.minibatch_size,
+        n_epochs=cfg.n_epochs,
+        gamma=cfg.gamma,
+        gae_lambda=cfg.gae_lambda,
+        clip_range=cfg.clip_range,
+        ent_coef=cfg.ent_coef,
+        vf_coef=cfg.vf_coef,
+        max_grad_norm=cfg.max_grad_norm,
+        policy_kwargs=policy_kwargs(v.use_phi_img, v.use_phi_res, v.use_propagated, cfg.label_encoding),
+        seed=cfg.seed,
+        device=cfg.device,
+        verbose=0,
+    )
+
+
+# 4. Logging and checkpoints ----------------------------------------------------------------------
+class CurveLogger(BaseCallback):
+    """One CSV row per finished training episode (the learning curves)."""
+
+    FIELDS = (
+        "timesteps",
+        "update",
+        "episode",
+        "reward",
+        "length",
+        "miou",
+        "n_annotate",
+        "n_collect",
+        "wall_s",
+    )
+
+    def __init__(self, path: Path, start_time: float, episodes_before: int):
+        super().__init__()
+        self.path, self.t0, self.episode = path, start_time, episodes_before
+
+    def _on_step(self) -> bool:
+        for info in self.locals["infos"]:
+            stats = info.get("episode_stats")
+            if stats is None:
+                continue
+            new = not self.path.exists()
+            row = {
+                "timesteps": self.num_timesteps,
+                "update": self.num_timesteps // self.model.n_steps // self.model.n_envs,
+                "episode": self.episode,
+                "wall_s": round(time.perf_counter() - self.t0, 3),
+                **stats,
+            }
+            with self.path.open("a", newline="") as f:
+                writer = csv.DictWriter(f, fieldnames=list(self.FIELDS) + sorted(set(row) - set(self.FIELDS)))
+                if new:
+                    writer.writeheader()
+                writer.writerow(row)
+            self.episode += 1
+        return True
+
+
+class Checkpointer(BaseCallback):
+    """Saves after every ``every``-th PPO update (at the start of the next rollout) and at the end."""
+
+    def __init__(self, out: Path, every: int):
+        super().__init__()
+        self.out, self.every = out, every
+
+    def save(self) -> Path:
+        path = self.out / "checkpoints" / f"step_{self.num_timesteps:09d}.zip"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.model.save(path)
+        shutil.copyfile(path, self.out / LATEST)
+        return path
+
+    def _on_rollout_start(self) -> None:
+        updates = self.num_timesteps // (self.model.n_steps * self.model.n_envs)
+        if updates and updates % self.every == 0:
+            self.save()
+
+    def _on_training_end(self) -> None:
+        self.save()
+
+    def _on_step(self) -> bool:
+        return True
+
+
+def write_meta(cfg: TrainConfig, out: Path) -> dict:
+    """The run's metadata (what ``RLAgent`` needs to act as trained); copies the F_t backbone in."""
+    variant = get_variant(cfg.variant)
+    meta: dict[str, Any] = {"config": asdict(cfg), "variant": variant.to_dict()}
+    if variant.use_phi_res:
+        src = Path(cfg.backbone_weights) if cfg.backbone_weights else default_backbone_path()
+        if src.is_file():
+            shutil.copyfile(src, out / "backbone.pt")
+            meta["backbone"] = "backbone.pt"
+        else:  # the env factory computes F_t some other way (e.g. the fake env); the agent then needs it too
+            meta["backbone"] = None
+    (out / META_FILE).write_text(json.dumps(meta, indent=2, sort_keys=True))
+    return meta
+
+
+def count_episodes(path: Path) -> int:
+    if not path.exists():
+        return 0
+    with path.open() as f:
+        return max(sum(1 for _ in f) - 1, 0)
+
+
+def train(cfg: TrainConfig, resume: bool = False) -> dict[str, Any]:
+    """Train (or resume) one agent; returns a summary (timesteps, wall time, env steps/s, paths)."""
+    out = Path(cfg.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    venv = make_vec_env(cfg)
+    latest = out / LATEST
+    if resume and latest.exists():
+        old = json.loads((out / META_FILE).read_text())["config"]
+        if old["variant"] != cfg.variant:
+            raise ValueError(f"{out} holds variant {old['variant']!r}, asked to resume {cfg.variant!r}")
+        model = RecurrentPPO.load(latest, env=venv, device=cfg.device)
+        model.set_random_seed(cfg.seed + model.num_timesteps)
+        venv.seed(cfg.seed + model.num_timesteps)
+    else:
+        if resume:
+            print(f"no checkpoint in {out}; starting afresh", file=sys.stderr)
+        model = make_model(cfg, venv)
+        write_meta(cfg, out)
+    start_steps = model.num_timesteps
+    remaining = cfg.total_timesteps - start_steps
+    formats = [CSVOutputFormat(str(out / f"progress_{start_steps:09d}.csv"))]
+    model.set_logger(Logger(str(out), formats + ([HumanOutputFormat(sys.stdout)] if cfg.verbose else [])))
+    t0 = time.perf_counter()
+    if remaining > 0:
+        callbacks = [
+            CurveLogger(out / CURVES, t0, count_episodes(out / CURVES)),
+            Checkpointer(out, cfg.checkpoint_every),
+        ]
+        model.learn(remaining, callback=callbacks, reset_num_timesteps=start_steps == 0)
+    wall = time.perf_counter() - t0
+    venv.close()
+    done = model.num_timesteps - start_steps
+    return {
+        "timesteps": model.num_timesteps,
+        "new_timesteps": done,
+        "wall_s": wall,
+        "env_steps_per_s": done / wall if wall > 0 else float("nan"),
+        "checkpoint": str(latest),
+        "curves": str(out / CURVES),
+    }
+
+
+if __name__ == "__main__":
+    from evl_bench.rl.commands import main
+
+    main()

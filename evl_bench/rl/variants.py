@@ -1,0 +1,188 @@
+"""The RL agent and its ablations (Table 3, Tables 4/5 "learnt perception") as named variants.
+
+A variant fixes (a) which parts of the base processor exist, (b) which reward terms the env gives,
+and (c) the policy's action space and how a policy action becomes environment actions. (c) lives in
+``ActionAdapter``, used by the training wrapper (``AdaptedActions``) and by the evaluation agent
+(``RLAgent``) alike, so that an agent acts at evaluation exactly as it was trained.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+
+from evl_bench.taxonomy import UNKNOWN
+
+MOVEMENTS = (0, 1, 2, 3, 4)  # MoveForward, MoveLeft, MoveRight, RotateLeft, RotateRight
+ANNOTATE = 5
+COLLECT = 6
+N_ENV_ACTIONS = 7
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One configuration of the RL agent (the paper's full model or an ablation)."""
+
+    name: str
+    use_phi_img: bool = True
+    use_phi_res: bool = True
+    use_propagated: bool = True  # P_t is an input of phi_img
+    exploration_reward: bool = True  # R^exp of eq. 4 is given
+    allow_collect: bool = True  # Collect is in the action space
+    threshold_perception: bool = False  # policy only moves; Annotate/Collect by the 30 %/85 % rule
+    fixed_movement: bool = False  # a movement policy moves; the policy picks move-on/Annotate/Collect
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+VARIANTS: dict[str, Variant] = {
+    v.name: v
+    for v in (
+        Variant("full"),
+        Variant("no_phi_img", use_phi_img=False),
+        Variant("no_phi_res", use_phi_res=False),
+        Variant("no_exploration_reward", exploration_reward=False),
+        Variant("no_collect_no_P", use_propagated=False, allow_collect=False),
+        Variant("exploration_only", threshold_perception=True),
+        Variant("learnt_perception", fixed_movement=True),
+    )
+}
+
+
+def get_variant(name: str) -> Variant:
+    """The variant called ``name``; a clear error lists the valid names."""
+    try:
+        return VARIANTS[name]
+    except KeyError:
+        raise KeyError(f"unknown RL variant {name!r}; valid: {', '.join(VARIANTS)}") from None
+
+
+def unknown_fraction(propagated: np.ndarray) -> float:
+    """Fraction of pixels of a propagated annotation that are UNKNOWN."""
+    return float(np.mean(np.asarray(propagated) == UNKNOWN))
+
+
+class ThresholdPerception:
+    """The pre-specified methods' perception rule (section 3.1): after a movement, Annotate when
+    ``annotate_at`` of P_t is unknown, else Collect when ``collect_at`` is unknown and nothing was
+    collected since the last annotation (so one Collect per annotated view, as the paper's counts)."""
+
+    def __init__(self, collect_at: float = 0.30, annotate_at: float = 0.85):
+        if not 0.0 <= collect_at <= annotate_at <= 1.0:
+            raise ValueError(f"need 0 <= collect_at <= annotate_at <= 1, got {collect_at}, {annotate_at}")
+        self.collect_at, self.annotate_at = collect_at, annotate_at
+        self.collected = False
+
+    def reset(self) -> None:
+        self.collected = False
+
+    def __call__(self, propagated: np.ndarray) -> int | None:
+        u = unknown_fraction(propagated)
+        if u >= self.annotate_at:
+            self.collected = False
+            return ANNOTATE
+        if u >= self.collect_at and not self.collected:
+            self.collected = True
+            return COLLECT
+        return None
+
+
+class MovementPolicy(Protocol):
+    """What ``learnt_perception`` follows: any agent that only returns movement actions 0..4."""
+
+    def reset(self, observation: dict, info: dict) -> None: ...
+
+    def act(self, observation: dict) -> int: ...
+
+
+class ActionAdapter:
+    """Maps a variant's policy action to environment actions.
+
+    Policy action spaces: 7 actions (full and most ablations), 6 (no Collect), 5 movements
+    (``exploration_only``), 3 = (move on along the movement policy's path, Annotate, Collect)
+    (``learnt_perception``).
+    """
+
+    def __init__(self, variant: Variant, movement_policy: MovementPolicy | None = None):
+        if variant.fixed_movement and movement_policy is None:
+            raise ValueError(f"variant {variant.name!r} needs a movement policy (e.g. a baseline's path)")
+        self.variant = variant
+        self.movement_policy = movement_policy
+        self.threshold = ThresholdPerception() if variant.threshold_perception else None
+
+    @property
+    def n_actions(self) -> int:
+        if self.variant.fixed_movement:
+            return 3
+        if self.variant.threshold_perception:
+            return len(MOVEMENTS)
+        return N_ENV_ACTIONS if self.variant.allow_collect else N_ENV_ACTIONS - 1
+
+    def reset(self, observation: dict, info: dict) -> None:
+        if self.threshold is not None:
+            self.threshold.reset()
+        if self.movement_policy is not None:
+            self.movement_policy.reset(observation, info)
+
+    def env_action(self, policy_action: int, observation: dict) -> int:
+        """The environment action for ``policy_action`` taken on ``observation``."""
+        a = int(policy_action)
+        if not 0 <= a < self.n_actions:
+            raise ValueError(f"policy action {a} outside 0..{self.n_actions - 1} for {self.variant.name!r}")
+        if self.variant.fixed_movement:
+            if a > 0:
+                return (ANNOTATE, COLLECT)[a - 1]
+            move = int(self.movement_policy.act(observation))  # type: ignore[union-attr]
+            if move not in MOVEMENTS:
+                raise ValueError(f"the movement policy returned {move}; it must return movements 0..4 only")
+            return move
+        return a
+
+    def follow_up(self, env_action: int, observation: dict) -> int | None:
+        """A perception action to take right after ``env_action`` (the threshold rule), or None."""
+        if self.threshold is None or env_action not in MOVEMENTS:
+            return None
+        return self.threshold(observation["propagated"])
+
+
+def _add_terms(total: dict, info: dict) -> None:
+    for k, v in info.get("reward_terms", {}).items():
+        total[k] = total.get(k, 0.0) + float(v)
+
+
+class AdaptedActions(gym.Wrapper):
+    """The environment as a variant's policy sees it: its action space, its action mapping.
+
+    A threshold follow-up is a second env step inside one policy step; its reward is added and its
+    reward terms are summed into the returned ``info["reward_terms"]``.
+    """
+
+    def __init__(self, env: gym.Env, adapter: ActionAdapter):
+        super().__init__(env)
+        self.adapter = adapter
+        self.action_space = gym.spaces.Discrete(adapter.n_actions)
+        self._obs: dict | None = None
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        self.adapter.reset(obs, info)
+        self._obs = obs
+        return obs, info
+
+    def step(self, action):
+        env_action = self.adapter.env_action(int(action), self._obs)
+        obs, reward, terminated, truncated, info = self.env.step(env_action)
+        follow = None if (terminated or truncated) else self.adapter.follow_up(env_action, obs)
+        if follow is not None:
+            terms: dict = {}
+            _add_terms(terms, info)
+            obs, reward2, terminated, truncated, info = self.env.step(follow)
+            _add_terms(terms, info)
+            reward = float(reward) + float(reward2)
+            info = {**info, "reward_terms": terms}
+        self._obs = obs
+        return obs, reward, terminated, truncated, info

@@ -1,0 +1,277 @@
+"""Tests of the RL agent: policy shapes, variants, PPO on the fake env, checkpoints, F_t backbone."""
+
+from __future__ import annotations
+
+import csv
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+from evl_bench.rl import features as feat
+from evl_bench.rl.agent import RLAgent
+from evl_bench.rl.policy import EVLFeaturesExtractor, encode_labels, label_code_table, policy_kwargs
+from evl_bench.rl.train import build_env, make_config, make_model, make_vec_env, train
+from evl_bench.rl.variants import (
+    ANNOTATE,
+    COLLECT,
+    VARIANTS,
+    ActionAdapter,
+    ThresholdPerception,
+    get_variant,
+)
+from evl_bench.taxonomy import NUM_CLASSES, UNKNOWN
+from tests.rl_fake_env import FakeEVLEnv
+
+FAKE = "tests.rl_fake_env:make"
+
+
+class ForwardOnly:
+    """A movement policy for learnt_perception: always MoveForward."""
+
+    def reset(self, observation, info):
+        self.calls = 0
+
+    def act(self, observation):
+        self.calls += 1
+        return 0
+
+
+@pytest.fixture(autouse=True)
+def _threads_and_no_default_backbone(monkeypatch, tmp_path):
+    torch.set_num_threads(1)
+    monkeypatch.setenv("EVL_RL_BACKBONE", str(tmp_path / "no-default-backbone.pt"))
+
+
+def tiny(tmp_path, **changes):
+    return make_config("tiny", env_factory=FAKE, out_dir=str(tmp_path / "run"), device="cpu", **changes)
+
+
+# -- policy ------------------------------------------------------------------------------------------
+def test_label_codes_keep_unknown_distinct():
+    colour, onehot = label_code_table("colour"), label_code_table("onehot")
+    assert colour.shape == (256, 3) and onehot.shape == (256, NUM_CLASSES + 1)
+    assert torch.all(colour[UNKNOWN] == 0)
+    assert torch.all(colour[:NUM_CLASSES].sum(1) > 0)  # no class is coded like unknown
+    assert len({tuple(c.tolist()) for c in colour[:NUM_CLASSES]}) == NUM_CLASSES
+    assert onehot[UNKNOWN, NUM_CLASSES] == 1 and onehot[UNKNOWN].sum() == 1
+    assert torch.equal(onehot[7, :NUM_CLASSES], torch.eye(NUM_CLASSES)[7])
+    codes = encode_labels(torch.tensor([[[7.0, 255.0]]]), onehot)
+    assert (
+        codes.shape == (1, NUM_CLASSES + 1, 1, 2)
+        and codes[0, 7, 0, 0] == 1
+        and codes[0, NUM_CLASSES, 0, 1] == 1
+    )
+    with pytest.raises(ValueError, match="label encoding"):
+        label_code_table("rgb")
+
+
+def test_policy_shapes_and_7_way_distribution(tmp_path):
+    cfg = tiny(tmp_path)
+    venv = make_vec_env(cfg)
+    model = make_model(cfg, venv)
+    policy = model.policy
+    assert policy.features_extractor.features_dim == 1024
+    assert policy.lstm_actor.hidden_size == 256 and policy.lstm_actor.input_size == 1024
+    assert isinstance(policy.action_net, torch.nn.Linear)
+    assert (policy.action_net.in_features, policy.action_net.out_features) == (256, 7)
+    obs, _ = policy.obs_to_tensor(venv.reset())
+    lstm = (torch.zeros(1, 2, 256), torch.zeros(1, 2, 256))
+    dist, _ = policy.get_distribution(obs, lstm, torch.ones(2))
+    probs = dist.distribution.probs
+    assert probs.shape == (2, 7) and torch.allclose(probs.sum(1), torch.ones(2))
+    assert "pose" not in model.observation_space.spaces and "collided" not in model.observation_space.spaces
+    venv.close()
+
+
+def test_extractor_rejects_missing_keys_and_empty_policy():
+    space = FakeEVLEnv(image_size=32).observation_space
+    with pytest.raises(ValueError, match="lacks"):
+        EVLFeaturesExtractor(space, use_phi_res=True)  # no "features" in this space
+    with pytest.raises(ValueError, match="both are disabled"):
+        EVLFeaturesExtractor(space, use_phi_img=False, use_phi_res=False)
+
+
+@pytest.mark.parametrize("name", list(VARIANTS))
+def test_every_variant_builds_and_acts(tmp_path, name):
+    mp = "tests.test_rl:ForwardOnly" if name == "learnt_perception" else None
+    cfg = tiny(tmp_path, variant=name, movement_policy=mp, n_envs=1, minibatch_size=32)
+    v = get_variant(name)
+    venv = make_vec_env(cfg)
+    model = make_model(cfg, venv)
+    expected_n = {"learnt_perception": 3, "exploration_only": 5, "no_collect_no_P": 6}.get(name, 7)
+    assert venv.action_space.n == expected_n
+    assert model.policy.features_extractor.features_dim == 512 * (v.use_phi_img + v.use_phi_res)
+    assert ("propagated" in model.observation_space.spaces) == (v.use_propagated and v.use_phi_img)
+    assert ("features" in model.observation_space.spaces) == v.use_phi_res
+    action, _ = model.predict(venv.reset(), deterministic=True)
+    assert 0 <= int(action[0]) < expected_n
+    venv.close()
+
+
+# -- variants' action mapping ------------------------------------------------------------------------
+def test_threshold_perception_rule():
+    rule = ThresholdPerception(0.30, 0.85)
+    prop = lambda u: np.where(np.arange(100) < u * 100, UNKNOWN, 1).astype(np.uint8)  # noqa: E731
+    assert [rule(prop(u)) for u in (0.1, 0.3, 0.5, 0.84, 0.85, 0.4, 0.9)] == [
+        None, COLLECT, None, None, ANNOTATE, COLLECT, ANNOTATE,
+    ]  # fmt: skip
+    with pytest.raises(ValueError):
+        ThresholdPerception(0.9, 0.5)
+
+
+def test_action_adapter_learnt_perception_and_errors():
+    obs = {"propagated": np.zeros((4, 4), np.uint8)}
+    adapter = ActionAdapter(get_variant("learnt_perception"), ForwardOnly())
+    adapter.reset(obs, {})
+    assert [adapter.env_action(a, obs) for a in (0, 1, 2)] == [0, ANNOTATE, COLLECT]
+    assert adapter.movement_policy.calls == 1
+    with pytest.raises(ValueError, match="outside"):
+        adapter.env_action(3, obs)
+    with pytest.raises(ValueError, match="movement policy"):
+        ActionAdapter(get_variant("learnt_perception"))
+    with pytest.raises(KeyError, match="valid"):
+        get_variant("nope")
+
+
+def test_exploration_only_env_annotates_by_threshold(tmp_path):
+    env = build_env(tiny(tmp_path, variant="exploration_only"))
+    env.reset(seed=0)
+    fake = env.unwrapped
+    counts = []
+    for _ in range(6):  # each fake movement makes 5 of the 32 columns of P_t unknown
+        _, _, _, _, info = env.step(3)
+        counts.append((fake.t, fake.n_annotations))
+    # 10/32 unknown after 2 moves -> Collect (one extra env step); 30/32 after 6 -> Annotate
+    assert counts == [(1, 0), (3, 0), (4, 0), (5, 0), (6, 0), (8, 1)]
+    assert set(info["reward_terms"]) >= {"perception", "annotation_penalty"}
+
+
+# -- training, checkpoints, agent --------------------------------------------------------------------
+def test_ppo_updates_run_checkpoint_and_resume(tmp_path):
+    cfg = tiny(tmp_path)
+    summary = train(cfg)
+    assert summary["timesteps"] == 256 and summary["env_steps_per_s"] > 0
+    run = tmp_path / "run"
+    assert (run / "latest.zip").is_file() and len(list((run / "checkpoints").glob("*.zip"))) == 4
+    rows = list(csv.DictReader((run / "curves.csv").open()))
+    assert len(rows) == 256 // 32
+    assert {"reward", "miou", "n_annotate", "n_collect", "r_exploration"} <= set(rows[0])
+    assert all(0.0 <= float(r["miou"]) <= 1.0 for r in rows)
+    resumed = train(make_config("tiny", env_factory=FAKE, out_dir=str(run), total_timesteps=384), resume=True)
+    assert resumed["timesteps"] == 384 and resumed["new_timesteps"] == 128
+    assert len(list(csv.DictReader((run / "curves.csv").open()))) == 384 // 32
+    with pytest.raises(ValueError, match="variant"):
+        train(make_config("tiny", env_factory=FAKE, out_dir=str(run), variant="no_phi_res"), resume=True)
+
+
+def run_agent(agent: RLAgent, episode: int, steps: int = 20) -> list[int]:
+    env = FakeEVLEnv(image_size=32, max_steps=steps, features=True)
+    obs, info = env.reset(options={"split": "val", "episode": episode})
+    agent.reset(obs, info)
+    actions = []
+    for _ in range(steps):
+        actions.append(agent.act(obs))
+        obs, *_ = env.step(actions[-1])
+    return actions
+
+
+def test_saved_checkpoint_acts_deterministically(tmp_path, monkeypatch):
+    train(tiny(tmp_path, total_timesteps=64))
+    agent = RLAgent(tmp_path / "run")
+    assert agent.name == "rl-agent" and agent.privileged == frozenset() and agent.deterministic
+    first = run_agent(agent, 3)
+    assert all(0 <= a < 7 for a in first)
+    assert run_agent(agent, 3) == first  # LSTM state is reset by reset()
+    monkeypatch.setenv("EVL_RL_CHECKPOINT", str(tmp_path / "run" / "latest.zip"))
+    assert run_agent(RLAgent(), 3) == first
+    with pytest.raises(FileNotFoundError):
+        RLAgent(tmp_path / "missing.zip")
+
+
+def test_agent_keeps_lstm_state_within_an_episode(tmp_path):
+    train(tiny(tmp_path, total_timesteps=64))
+    agent = RLAgent(tmp_path / "run")
+    env = FakeEVLEnv(image_size=32, max_steps=8, features=True)
+    obs, info = env.reset(options={"episode": 0})
+    agent.reset(obs, info)
+    agent.act(obs)
+    h1 = agent._state[0].copy()
+    agent.act(obs)
+    assert not np.allclose(agent._state[0], h1)
+
+
+# -- F_t backbone ------------------------------------------------------------------------------------
+def synthetic_views(n: int, size: int = 32, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        labels = np.zeros((size, size), np.uint8)
+        labels[:, size // 2 :] = rng.integers(1, NUM_CLASSES)
+        labels[0, 0] = UNKNOWN
+        rgb = np.stack([labels * 6, labels * 3, 255 - labels], axis=-1).astype(np.uint8)
+        yield rgb, labels
+
+
+def test_pretrain_backbone_saves_and_reloads(tmp_path):
+    path, losses = feat.pretrain_backbone(
+        synthetic_views(6), tmp_path / "bb.pt", steps=2, batch_size=2, log_every=0
+    )
+    assert len(losses) == 2 and all(np.isfinite(losses))
+    fx = feat.FeatureExtractor(path)
+    rgb = next(synthetic_views(1))[0]
+    out = fx(rgb)
+    assert out.dtype == np.float32 and out.shape == (256, 1, 1) == fx.output_shape((32, 32))
+    assert np.array_equal(fx(rgb), out)
+    assert fx(np.stack([rgb, rgb])).shape == (2, 256, 1, 1)
+    payload = torch.load(path, weights_only=True)
+    assert payload["arch"] == feat.DEFAULT_ARCH and payload["meta"]["steps"] == 2
+    with pytest.raises(ValueError, match="fewer than"):
+        feat.pretrain_backbone(synthetic_views(1), tmp_path / "x.pt", steps=2, batch_size=2)
+
+
+def test_user_supplied_torchvision_state_dict_round_trip(tmp_path):
+    torch.manual_seed(0)
+    net = feat.ResNetBackbone("resnet18").eval()
+    state = {f"module.{k}": v for k, v in net.state_dict().items()}  # DataParallel-style names
+    state |= {"module.fc.weight": torch.zeros(1000, 512), "module.fc.bias": torch.zeros(1000)}
+    torch.save(state, tmp_path / "user.pt")
+    fx = feat.FeatureExtractor(tmp_path / "user.pt")
+    assert fx.backbone.arch == "resnet18"
+    rgb = np.random.default_rng(0).integers(0, 256, (64, 64, 3), dtype=np.uint8)
+    with torch.no_grad():
+        expected = net(feat.to_input(rgb))[0].numpy()
+    np.testing.assert_allclose(fx(rgb), expected, rtol=1e-5, atol=1e-6)
+    assert not any(p.requires_grad for p in fx.backbone.parameters())
+    assert feat.infer_arch(feat.ResNetBackbone("resnet50").state_dict()) == "resnet50"
+
+
+def test_backbone_errors(tmp_path):
+    with pytest.raises(FileNotFoundError, match="pretrain-backbone"):
+        feat.FeatureExtractor(tmp_path / "none.pt")
+    with pytest.raises(ValueError, match="uint8"):
+        feat.to_input(np.zeros((8, 8, 3), np.float32))
+    with pytest.raises(ValueError, match="unknown backbone"):
+        feat.ResNetBackbone("vgg")
+    torch.save({"weight": torch.zeros(1)}, tmp_path / "bad.pt")
+    with pytest.raises(ValueError, match="not a ResNet"):
+        feat.load_backbone(tmp_path / "bad.pt")
+
+
+def test_env_features_from_backbone_match_agent_features(tmp_path):
+    """Training with a real backbone file: the env and the agent compute the same F_t."""
+    path, _ = feat.pretrain_backbone(
+        synthetic_views(2), tmp_path / "bb.pt", steps=1, batch_size=2, log_every=0
+    )
+    cfg = tiny(tmp_path, backbone_weights=str(path), total_timesteps=64)
+    train(cfg)
+    agent = RLAgent(tmp_path / "run")
+    env = FakeEVLEnv(image_size=32, features=True, backbone_weights=str(path))
+    obs, _ = env.reset(seed=1)
+    np.testing.assert_array_equal(agent.policy_observation(obs)["features"], obs["features"])
+    assert isinstance(env.observation_space["features"], gym.spaces.Box)
+
+
+def test_policy_kwargs_are_the_papers():
+    kw = policy_kwargs()
+    assert kw["lstm_hidden_size"] == 256 and kw["net_arch"] == dict(pi=[], vf=[])
