@@ -92,7 +92,8 @@ class FakeEVLEnv(gym.Env):
         elif self.with_features:
             c, fh, fw = self.feature_shape
             img = obs["image"].astype(np.float32) / 255.0
-            pooled = img.reshape(fh, self.size // fh, fw, self.size // fw, 3).mean(axis=(1, 3))
+            bh, bw = self.size // fh, self.size // fw
+            pooled = img[: fh * bh, : fw * bw].reshape(fh, bh, fw, bw, 3).mean(axis=(1, 3))
             obs["features"] = np.einsum("ck,hwk->chw", self._proj, pooled).astype(np.float32)
         self._last_labels = labels
         return obs

@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+import torch
 from gymnasium.wrappers import FilterObservation
 from sb3_contrib import RecurrentPPO
 from stable_baselines3.common.callbacks import BaseCallback
@@ -72,6 +73,7 @@ class TrainConfig:
     out_dir: str = "runs/rl/full"
     env_overrides: dict[str, Any] = field(default_factory=dict)
     verbose: bool = True  # PPO statistics to stdout after each update
+    torch_threads: int = 1  # per process; more threads than free cores makes torch crawl on shared CPUs
 
     @property
     def batch_size(self) -> int:
@@ -155,6 +157,7 @@ def env_overrides(cfg: TrainConfig, variant: Variant) -> dict[str, Any]:
 
 def build_env(cfg: TrainConfig) -> gym.Env:
     """One training env: task env -> episode stats -> variant's actions -> the policy's observation keys."""
+    torch.set_num_threads(cfg.torch_threads)  # also in SubprocVecEnv workers (their perception uses torch)
     variant = get_variant(cfg.variant)
     env = resolve(cfg.env_factory)(cfg.task_id, **env_overrides(cfg, variant))
     env = EpisodeStats(env)
@@ -286,6 +289,7 @@ def count_episodes(path: Path) -> int:
 
 def train(cfg: TrainConfig, resume: bool = False) -> dict[str, Any]:
     """Train (or resume) one agent; returns a summary (timesteps, wall time, env steps/s, paths)."""
+    torch.set_num_threads(cfg.torch_threads)
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     venv = make_vec_env(cfg)
