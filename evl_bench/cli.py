@@ -13,6 +13,7 @@ COMMAND_MODULES = (
     "evl_bench.runner.commands",  # run, agents, quick
     "evl_bench.scoring.commands",  # leaderboard, score, bundle
     "evl_bench.rl.commands",  # train-rl, pretrain-backbone
+    "evl_bench.quickstart",  # quick (the README main job)
 )
 
 

@@ -8,6 +8,7 @@ which alone writes the results file.
 from __future__ import annotations
 
 import multiprocessing
+import os
 import signal
 import time
 from collections.abc import Callable, Sequence
@@ -54,7 +55,10 @@ def run_local(
     ctx = multiprocessing.get_context("spawn")
     queue = ctx.Queue()
     pool = ProcessPoolExecutor(
-        min(workers, len(episodes)), mp_context=ctx, initializer=_init_worker, initargs=(job, queue)
+        min(workers, len(episodes)),
+        mp_context=ctx,
+        initializer=_init_worker,
+        initargs=(job, queue, threads_per_worker(workers)),
     )
     try:
         pending = {pool.submit(_run_in_worker, split, episode) for split, episode in episodes}
@@ -69,8 +73,16 @@ def run_local(
     pool.shutdown()
 
 
-def _init_worker(job: Job, queue: Any) -> None:
+def threads_per_worker(workers: int) -> int:
+    """CPU threads each worker's torch/OpenMP may use: the cores shared out, at least one.
+
+    More threads than cores make OpenMP's spinning threads fight, which slows training tenfold."""
+    return max(1, (os.cpu_count() or 1) // max(1, workers))
+
+
+def _init_worker(job: Job, queue: Any, threads: int) -> None:
     global _worker, _queue
+    os.environ["OMP_NUM_THREADS"] = str(threads)  # read by torch at import, inherited by the agent process
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops the pool
     exit_with_parent()
     _worker, _queue = EpisodeWorker(job), queue
