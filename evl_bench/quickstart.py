@@ -1,7 +1,7 @@
 """``evl-bench quick``: the README's main job, end to end in a few minutes on a 2-core machine.
 
 It runs the paper's pre-specified baselines on the quick task (``evl/QuickFixedSteps-v0``: 2 val
-houses, 64 actions, 16 reference views, the cpu preset) into a scratch results folder, writes the
+houses, 40 actions, 16 reference views, the cpu preset) into a scratch results folder, writes the
 leaderboard generated from those records and prints it. Rerunning resumes: finished episodes are kept.
 Its numbers are a smoke test, not comparable with the paper; the committed leaderboard is
 ``results/LEADERBOARD.md``.
@@ -23,7 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--agents", default=",".join(QUICK_AGENTS), help="comma-separated agents (default: %(default)s)"
     )
     p.add_argument("--task", default=QUICK_TASK, help="task id (default: %(default)s)")
-    p.add_argument("--workers", type=int, default=1, help="episodes run in parallel (default 1)")
+    p.add_argument("--workers", type=int, default=2, help="episodes run in parallel (default 2)")
     p.add_argument("--no-progress", action="store_true", help="no progress display")
     p.set_defaults(func=cmd_quick)
 

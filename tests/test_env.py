@@ -192,3 +192,14 @@ def test_parallel_env_seed_test():
     from pettingzoo.test import parallel_seed_test
 
     parallel_seed_test(lambda: evl.make_parallel("evl/TinyFixedSteps-v0", num_agents=2), num_cycles=5)
+
+
+def test_the_documented_random_policy_example_runs():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).parent.parent / "docs" / "examples" / "random_policy.py"
+    out = subprocess.run([sys.executable, str(script), TASK], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert f"{TASK}: 12 steps" in out.stdout and "final mIoU" in out.stdout
