@@ -4,12 +4,11 @@ Every baseline is a movement policy (which of the five movement actions to take)
 strategy (whether to take a perception action instead), as in the paper's section 3.1 and 4.5:
 
 - ``threshold``: Annotate when >= 85 % of the propagated labels are unknown; Collect when >= 30 % are
-  unknown and no Collect happened since the last Annotate (or the episode start, whose first view comes
-  with its ground truth). After Annotate the environment resets the propagated mask to ground truth (0 %
-  unknown); after Collect it keeps the mask, so without the once-per-annotation rule the agent would
-  Collect on every step between 30 % and 85 %. One Collect per Annotate is also what the paper's counts
-  show (Table 1: bounce 29.6 annotations / 26.0 collects, space filler 24.7 / 23.9, frontier 24.2 / 21.6;
-  fewer collects because the mask can jump from below 30 % to above 85 % in one move).
+  unknown and no Collect happened since the last Annotate (``evl_bench.agents.threshold``, one
+  implementation shared with the RL agent's ``exploration_only`` ablation). One Collect per Annotate is
+  what the paper's counts show (Table 1: bounce 29.6 annotations / 26.0 collects, space filler 24.7 /
+  23.9, frontier 24.2 / 21.6; fewer collects because the mask can jump from below 30 % to above 85 % in
+  one move).
 - ``random``: each step, follow the movement policy with probability 0.8, Annotate with 0.1, Collect 0.1.
 
 The movement policy is queried only on steps where a movement is executed, and it is told whether its own
@@ -23,19 +22,11 @@ from typing import Any
 
 import numpy as np
 
-from evl_bench.taxonomy import UNKNOWN
+from evl_bench.agents.threshold import ThresholdPerception
 from evl_bench.world.geometry import Pose2D
 
 MOVE_FORWARD, MOVE_LEFT, MOVE_RIGHT, ROTATE_LEFT, ROTATE_RIGHT, ANNOTATE, COLLECT = range(7)
 MOVEMENT_ACTIONS = (MOVE_FORWARD, MOVE_LEFT, MOVE_RIGHT, ROTATE_LEFT, ROTATE_RIGHT)
-
-
-def unknown_fraction(propagated: np.ndarray) -> float:
-    """Fraction of pixels of a propagated label map that are UNKNOWN (255)."""
-    propagated = np.asarray(propagated)
-    if propagated.size == 0:
-        raise ValueError("empty propagated label map")
-    return float(np.count_nonzero(propagated == UNKNOWN)) / propagated.size
 
 
 def as_pose(value: Any) -> Pose2D:
@@ -44,33 +35,6 @@ def as_pose(value: Any) -> Pose2D:
     if flat.size != 3:
         raise ValueError(f"a pose is (x, y, yaw), got {flat.size} values")
     return Pose2D(float(flat[0]), float(flat[1]), float(flat[2]))
-
-
-class ThresholdPerception:
-    """Annotate at >= ``annotate_at`` unknown; Collect once per annotation cycle at >= ``collect_at``."""
-
-    name = "threshold"
-    deterministic = True
-
-    def __init__(self, collect_at: float = 0.30, annotate_at: float = 0.85) -> None:
-        if not 0.0 <= collect_at <= annotate_at <= 1.0:
-            raise ValueError(f"need 0 <= collect_at <= annotate_at <= 1, got {collect_at}, {annotate_at}")
-        self.collect_at, self.annotate_at = collect_at, annotate_at
-        self._collected = False
-
-    def reset(self, rng: np.random.Generator) -> None:
-        self._collected = False
-
-    def choose(self, observation: dict[str, Any]) -> int | None:
-        """ANNOTATE, COLLECT, or None to let the movement policy act."""
-        unknown = unknown_fraction(observation["propagated"])
-        if unknown >= self.annotate_at:
-            self._collected = False
-            return ANNOTATE
-        if unknown >= self.collect_at and not self._collected:
-            self._collected = True
-            return COLLECT
-        return None
 
 
 class RandomPerception:
@@ -128,7 +92,9 @@ class BaselineAgent(ABC):
     def __init__(self, perception: str = "threshold", seed: int = 0) -> None:
         self.perception = make_perception(perception)
         self.seed = int(seed)
-        self.name = self.base_name if perception == "threshold" else f"{self.base_name}-{perception}-perception"
+        self.name = (
+            self.base_name if perception == "threshold" else f"{self.base_name}-{perception}-perception"
+        )
         self.deterministic = self.movement_deterministic and self.perception.deterministic
         self.rng = np.random.default_rng(self.seed)
         self._awaiting_outcome = False

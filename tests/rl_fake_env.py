@@ -10,6 +10,7 @@ so a policy can learn something (annotate where new classes are in view, move to
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import gymnasium as gym
 import numpy as np
@@ -34,20 +35,15 @@ class FakeEVLEnv(gym.Env):
         image_size: int = 32,
         max_steps: int = 256,
         features: bool = False,
-        feature_shape: tuple[int, int, int] = (16, 2, 2),
+        feature_extractor: Callable[[np.ndarray], np.ndarray] | None = None,
         exploration_reward: bool = True,
-        backbone_weights: str | None = None,
         **_ignored,
     ):
+        if features and feature_extractor is None:
+            raise ValueError("features=True needs a feature_extractor")  # as the real env
         self.task_id, self.size, self.max_steps = task_id, image_size, max_steps
-        self.with_features, self.feature_shape = features, tuple(feature_shape)
         self.exploration_reward = exploration_reward
-        self._fx = None
-        if features and backbone_weights is not None:  # the real F_t, as the env contract says
-            from evl_bench.rl.features import FeatureExtractor
-
-            self._fx = FeatureExtractor(backbone_weights)
-            self.feature_shape = self._fx.output_shape((image_size, image_size))
+        self._fx = feature_extractor if features else None
         h = w = image_size
         spaces = {
             "image": gym.spaces.Box(0, 255, (h, w, 3), np.uint8),
@@ -55,10 +51,9 @@ class FakeEVLEnv(gym.Env):
             "propagated": gym.spaces.Box(0, 255, (h, w), np.uint8),
             "collided": gym.spaces.Discrete(2),
         }
-        if features:
-            spaces["features"] = gym.spaces.Box(-np.inf, np.inf, self.feature_shape, np.float32)
-            c, fh, fw = self.feature_shape
-            self._proj = np.random.default_rng(0).standard_normal((c, 3)).astype(np.float32)
+        if self._fx is not None:
+            shape = np.asarray(self._fx(np.zeros((h, w, 3), np.uint8))).shape
+            spaces["features"] = gym.spaces.Box(-np.inf, np.inf, shape, np.float32)
         self.observation_space = gym.spaces.Dict(spaces)
         self.action_space = gym.spaces.Discrete(7)
         self._colours = np.array(palette(), dtype=np.uint8)
@@ -88,13 +83,7 @@ class FakeEVLEnv(gym.Env):
             "collided": int(collided),
         }
         if self._fx is not None:
-            obs["features"] = self._fx(obs["image"])
-        elif self.with_features:
-            c, fh, fw = self.feature_shape
-            img = obs["image"].astype(np.float32) / 255.0
-            bh, bw = self.size // fh, self.size // fw
-            pooled = img[: fh * bh, : fw * bw].reshape(fh, bh, fw, bw, 3).mean(axis=(1, 3))
-            obs["features"] = np.einsum("ck,hwk->chw", self._proj, pooled).astype(np.float32)
+            obs["features"] = np.asarray(self._fx(obs["image"]), dtype=np.float32)
         self._last_labels = labels
         return obs
 

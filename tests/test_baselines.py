@@ -27,7 +27,6 @@ from baselines.perception import (
     RandomPerception,
     ThresholdPerception,
     as_pose,
-    unknown_fraction,
 )
 from baselines.space_filler import geodesic_matrix_cm, open_tour, place_nodes
 from evl_bench.taxonomy import UNKNOWN
@@ -167,14 +166,6 @@ def test_protocol_attributes() -> None:
     assert RotateAgent().deterministic and not RandomAgent().deterministic and not BounceAgent().deterministic
     with pytest.raises(ValueError, match="unknown perception strategy 'learnt'"):
         RotateAgent(perception="learnt")
-
-
-def test_unknown_fraction() -> None:
-    labels = np.zeros((4, 5), np.uint8)
-    labels[0, :3] = UNKNOWN
-    assert unknown_fraction(labels) == pytest.approx(3 / 20)
-    with pytest.raises(ValueError):
-        unknown_fraction(np.zeros((0,), np.uint8))
 
 
 def test_threshold_triggers_at_30_and_85_percent() -> None:

@@ -13,14 +13,7 @@ from evl_bench.rl import features as feat
 from evl_bench.rl.agent import RLAgent
 from evl_bench.rl.policy import EVLFeaturesExtractor, encode_labels, label_code_table, policy_kwargs
 from evl_bench.rl.train import build_env, make_config, make_model, make_vec_env, train
-from evl_bench.rl.variants import (
-    ANNOTATE,
-    COLLECT,
-    VARIANTS,
-    ActionAdapter,
-    ThresholdPerception,
-    get_variant,
-)
+from evl_bench.rl.variants import ANNOTATE, COLLECT, VARIANTS, ActionAdapter, get_variant, next_movement
 from evl_bench.taxonomy import NUM_CLASSES, UNKNOWN
 from tests.rl_fake_env import FakeEVLEnv
 
@@ -38,10 +31,17 @@ class ForwardOnly:
         return 0
 
 
+@pytest.fixture(scope="session")
+def random_backbone(tmp_path_factory):
+    """An untrained default-arch backbone file (the tests do not depend on the shipped weights)."""
+    torch.manual_seed(0)
+    return feat.save_backbone(feat.ResNetBackbone(), tmp_path_factory.mktemp("bb") / "random.pt")
+
+
 @pytest.fixture(autouse=True)
-def _threads_and_no_default_backbone(monkeypatch, tmp_path):
+def _threads_and_test_backbone(monkeypatch, random_backbone):
     torch.set_num_threads(1)
-    monkeypatch.setenv("EVL_RL_BACKBONE", str(tmp_path / "no-default-backbone.pt"))
+    monkeypatch.setenv("EVL_RL_BACKBONE", str(random_backbone))
 
 
 def tiny(tmp_path, **changes):
@@ -111,16 +111,6 @@ def test_every_variant_builds_and_acts(tmp_path, name):
 
 
 # -- variants' action mapping ------------------------------------------------------------------------
-def test_threshold_perception_rule():
-    rule = ThresholdPerception(0.30, 0.85)
-    prop = lambda u: np.where(np.arange(100) < u * 100, UNKNOWN, 1).astype(np.uint8)  # noqa: E731
-    assert [rule(prop(u)) for u in (0.1, 0.3, 0.5, 0.84, 0.85, 0.4, 0.9)] == [
-        None, COLLECT, None, None, ANNOTATE, COLLECT, ANNOTATE,
-    ]  # fmt: skip
-    with pytest.raises(ValueError):
-        ThresholdPerception(0.9, 0.5)
-
-
 def test_action_adapter_learnt_perception_and_errors():
     obs = {"propagated": np.zeros((4, 4), np.uint8)}
     adapter = ActionAdapter(get_variant("learnt_perception"), ForwardOnly())
@@ -133,6 +123,25 @@ def test_action_adapter_learnt_perception_and_errors():
         ActionAdapter(get_variant("learnt_perception"))
     with pytest.raises(KeyError, match="valid"):
         get_variant("nope")
+
+
+class BaselineLike:
+    """A baseline: ``act`` may return perception actions, ``next_move`` is its movement policy alone."""
+
+    def act(self, observation):
+        return ANNOTATE
+
+    def next_move(self, observation):
+        return 4
+
+
+def test_movement_policy_prefers_next_move_and_checks_movements():
+    assert next_movement(BaselineLike(), {}) == 4
+    forward = ForwardOnly()
+    forward.reset({}, {})
+    assert next_movement(forward, {}) == 0 and forward.calls == 1
+    with pytest.raises(ValueError, match="movements 0..4"):
+        next_movement(type("Perceiver", (), {"act": lambda self, o: ANNOTATE})(), {})
 
 
 def test_exploration_only_env_annotates_by_threshold(tmp_path):
@@ -167,7 +176,7 @@ def test_ppo_updates_run_checkpoint_and_resume(tmp_path):
 
 
 def run_agent(agent: RLAgent, episode: int, steps: int = 20) -> list[int]:
-    env = FakeEVLEnv(image_size=32, max_steps=steps, features=True)
+    env = FakeEVLEnv(image_size=32, max_steps=steps)  # the agent computes F_t itself
     obs, info = env.reset(options={"split": "val", "episode": episode})
     agent.reset(obs, info)
     actions = []
@@ -193,7 +202,7 @@ def test_saved_checkpoint_acts_deterministically(tmp_path, monkeypatch):
 def test_agent_keeps_lstm_state_within_an_episode(tmp_path):
     train(tiny(tmp_path, total_timesteps=64))
     agent = RLAgent(tmp_path / "run")
-    env = FakeEVLEnv(image_size=32, max_steps=8, features=True)
+    env = FakeEVLEnv(image_size=32, max_steps=8)
     obs, info = env.reset(options={"episode": 0})
     agent.reset(obs, info)
     agent.act(obs)
@@ -228,6 +237,34 @@ def test_pretrain_backbone_saves_and_reloads(tmp_path):
     assert payload["arch"] == feat.DEFAULT_ARCH and payload["meta"]["steps"] == 2
     with pytest.raises(ValueError, match="fewer than"):
         feat.pretrain_backbone(synthetic_views(1), tmp_path / "x.pt", steps=2, batch_size=2)
+
+
+def test_half_precision_file_is_half_the_size_and_computes_in_float32(tmp_path):
+    torch.manual_seed(0)
+    net = feat.ResNetBackbone().eval()
+    full = feat.save_backbone(net, tmp_path / "full.pt")
+    half = feat.save_backbone(net, tmp_path / "half.pt", half=True)
+    assert half.stat().st_size < 0.6 * full.stat().st_size
+    state = torch.load(half, weights_only=True)["state_dict"]
+    assert (
+        state["conv1.weight"].dtype == torch.float16 and state["bn1.num_batches_tracked"].dtype == torch.int64
+    )
+    rgb = next(synthetic_views(1, size=64))[0]
+    a, b = feat.FeatureExtractor(full)(rgb), feat.FeatureExtractor(half)(rgb)
+    assert b.dtype == np.float32
+    np.testing.assert_allclose(b, a, rtol=0.02, atol=0.02 * float(np.abs(a).max()))
+
+
+def test_loss_summary_and_shuffle_buffer():
+    s = feat.loss_summary([4.0, 3.0, 2.0, 1.0], windows=2)
+    assert s == {"window_means": [3.5, 1.5], "first": 4.0, "last10_mean": 2.5, "min": 1.0}
+    views = [(np.full((1, 1, 3), i, np.uint8), np.zeros((1, 1), np.uint8)) for i in range(20)]
+    out = [int(v[0][0, 0, 0]) for v in feat.shuffled(iter(views), buffer=5, seed=0)]
+    assert sorted(out) == list(range(20)) and out != list(range(20))
+    assert out == [int(v[0][0, 0, 0]) for v in feat.shuffled(iter(views), buffer=5, seed=0)]
+    assert out[0] < 5  # the first view comes from the first window
+    with pytest.raises(ValueError):
+        feat.loss_summary([])
 
 
 def test_user_supplied_torchvision_state_dict_round_trip(tmp_path):
@@ -266,7 +303,7 @@ def test_env_features_from_backbone_match_agent_features(tmp_path):
     cfg = tiny(tmp_path, backbone_weights=str(path), total_timesteps=64)
     train(cfg)
     agent = RLAgent(tmp_path / "run")
-    env = FakeEVLEnv(image_size=32, features=True, backbone_weights=str(path))
+    env = FakeEVLEnv(image_size=32, features=True, feature_extractor=feat.FeatureExtractor(path))
     obs, _ = env.reset(seed=1)
     np.testing.assert_array_equal(agent.policy_observation(obs)["features"], obs["features"])
     assert isinstance(env.observation_space["features"], gym.spaces.Box)

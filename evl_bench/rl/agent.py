@@ -1,7 +1,8 @@
 """The trained RL agent as an evl-bench agent plugin (``rl-agent``).
 
 ``RLAgent(checkpoint)`` loads a ``train-rl`` run (its folder, or one of its ``.zip`` checkpoints;
-default ``$EVL_RL_CHECKPOINT``), keeps the LSTM state across ``act`` calls within an episode and
+default ``$EVL_RL_CHECKPOINT``, which is how the ``rl-agent`` entry point, constructed without
+arguments, finds it: ``EVL_RL_CHECKPOINT=runs/rl/full-cpu evl-bench run rl-agent ...``), keeps the LSTM state across ``act`` calls within an episode and
 maps the policy's action to an env action exactly as in training (``ActionAdapter``). It computes
 F_t itself with the run's frozen backbone, so the features always match the training ones.
 """
@@ -64,7 +65,7 @@ class RLAgent:
             movement_policy = resolve(ref)() if ref else None
         self.adapter = ActionAdapter(self.variant, movement_policy)
         self.features: FeatureExtractor | None = None
-        if "features" in self.keys and meta.get("backbone"):
+        if "features" in self.keys:
             self.features = FeatureExtractor(run / meta["backbone"], device=device)
         self._state: tuple[np.ndarray, ...] | None = None
         self._start = True
@@ -75,17 +76,11 @@ class RLAgent:
         self.adapter.reset(observation, info)
 
     def policy_observation(self, observation: dict) -> dict[str, np.ndarray]:
-        """The observation keys the policy was trained on, F_t computed from the image if needed."""
+        """The observation keys the policy was trained on; F_t computed from the image with the run's
+        backbone (an env's own ``features``, if any, are not used)."""
         obs = {k: np.asarray(observation[k]) for k in self.keys if k != "features"}
-        if "features" in self.keys:
-            if self.features is not None:
-                obs["features"] = self.features(np.asarray(observation["image"]))
-            elif "features" in observation:
-                obs["features"] = np.asarray(observation["features"], dtype=np.float32)
-            else:
-                raise KeyError(
-                    "this policy needs F_t: the run has no backbone file and the observation no 'features'"
-                )
+        if self.features is not None:
+            obs["features"] = self.features(np.asarray(observation["image"]))
         return obs
 
     def act(self, observation: dict) -> int:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
+from evl_bench.perception.presets import PRESETS
 from evl_bench.rl.features import ARCHS, DEFAULT_ARCH, default_backbone_path
 from evl_bench.rl.variants import VARIANTS
 
@@ -34,16 +35,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--device")
     p.set_defaults(func=_train_rl)
 
-    q = subparsers.add_parser("pretrain-backbone", help="pre-train the default F_t backbone on train houses")
+    q = subparsers.add_parser(
+        "pretrain-backbone",
+        help="pre-train the default F_t backbone on train houses (defaults reproduce the shipped file)",
+    )
     q.add_argument("--out", default=None, help=f"weights file (default {default_backbone_path()})")
     q.add_argument("--arch", default=DEFAULT_ARCH, choices=list(ARCHS))
-    q.add_argument("--steps", type=int, default=2000)
+    q.add_argument("--steps", type=int, default=480)
     q.add_argument("--batch-size", type=int, default=16)
     q.add_argument("--lr", type=float, default=1e-3)
-    q.add_argument("--image-size", type=int, default=127)
-    q.add_argument("--views-per-house", type=int, default=64)
+    q.add_argument(
+        "--image-size", type=int, default=PRESETS["cpu"].image_size, help="default: the cpu preset's"
+    )
+    q.add_argument("--views-per-house", type=int, default=128)
+    q.add_argument("--shuffle-buffer", type=int, default=512, help="views mixed across houses per batch")
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--device", default="cpu")
+    q.add_argument("--threads", type=int, default=1, help="torch threads")
+    q.add_argument("--full-precision", action="store_true", help="store float32 (default: float16)")
     q.set_defaults(func=_pretrain_backbone)
 
 
@@ -62,9 +71,21 @@ def _train_rl(args: argparse.Namespace) -> None:
 
 
 def _pretrain_backbone(args: argparse.Namespace) -> None:
-    from evl_bench.rl.features import pretrain_backbone, train_house_views
+    import sys
+    import time
 
-    views = train_house_views(args.image_size, args.seed, args.views_per_house)
+    import torch
+
+    from evl_bench.rl.features import loss_summary, pretrain_backbone, shuffled, train_house_views
+
+    torch.set_num_threads(args.threads)
+    t0 = time.perf_counter()
+    houses: list[int] = []
+    views = shuffled(
+        train_house_views(args.image_size, args.seed, args.views_per_house, houses),
+        args.shuffle_buffer,
+        args.seed,
+    )
     path, losses = pretrain_backbone(
         views,
         args.out or default_backbone_path(),
@@ -75,8 +96,33 @@ def _pretrain_backbone(args: argparse.Namespace) -> None:
         seed=args.seed,
         device=args.device,
         meta={"data": "random views of the train split houses only", "image_size": args.image_size},
+        half=not args.full_precision,
     )
-    print(json.dumps({"weights": str(path), "steps": len(losses), "final_loss": losses[-1]}))
+    card = {
+        "what": "F_t backbone pre-trained on the train split houses only (not ImageNet): segmentation of "
+        "rendered views into the 40 mpcat40 classes, a 1x1 classifier on the last map, then frozen",
+        "command": "evl-bench " + " ".join(sys.argv[1:]) if sys.argv[1:] else "evl-bench pretrain-backbone",
+        "arch": args.arch,
+        "steps": len(losses),
+        "batch_size": args.batch_size,
+        "lr": args.lr,
+        "image_size": args.image_size,
+        "views": len(losses) * args.batch_size,
+        "views_per_house": args.views_per_house,
+        "shuffle_buffer": args.shuffle_buffer,
+        "seed": args.seed,
+        "split": "train",
+        "houses": sorted(set(houses)),
+        "n_houses": len(set(houses)),
+        "precision": "float32" if args.full_precision else "float16",
+        "loss": loss_summary(losses),
+        "wall_s": round(time.perf_counter() - t0, 1),
+        "torch_threads": args.threads,
+        "torch": torch.__version__,
+        "file_bytes": path.stat().st_size,
+    }
+    path.with_suffix(".json").write_text(json.dumps(card, indent=2) + "\n")
+    print(json.dumps({"weights": str(path), "steps": len(losses), "final_loss": card["loss"]["last10_mean"]}))
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -128,16 +128,15 @@ def infer_arch(state_dict: dict[str, torch.Tensor]) -> str:
     raise ValueError(f"no basic-block arch of width {width} in {list(ARCHS)}")
 
 
-def save_backbone(backbone: ResNetBackbone, path: str | Path, meta: dict | None = None) -> Path:
-    """Write ``backbone`` (arch, state_dict, provenance) to ``path``."""
+def save_backbone(
+    backbone: ResNetBackbone, path: str | Path, meta: dict | None = None, half: bool = False
+) -> Path:
+    """Write ``backbone`` (arch, state_dict, provenance) to ``path``; ``half`` stores float tensors as
+    float16 (half the size; ``load_backbone`` computes in float32 again)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    payload = {
-        "format": FILE_FORMAT,
-        "arch": backbone.arch,
-        "state_dict": backbone.state_dict(),
-        "meta": meta or {},
-    }
+    state = {k: v.half() if half and v.is_floating_point() else v for k, v in backbone.state_dict().items()}
+    payload = {"format": FILE_FORMAT, "arch": backbone.arch, "state_dict": state, "meta": meta or {}}
     torch.save(payload, path)
     return path
 
@@ -244,8 +243,10 @@ def pretrain_backbone(
     device: str = "cpu",
     meta: dict | None = None,
     log_every: int = 50,
+    half: bool = True,
 ) -> tuple[Path, list[float]]:
-    """Train a backbone to segment the views of ``view_source`` (train houses only), save it frozen.
+    """Train a backbone to segment the views of ``view_source`` (train houses only), save it frozen
+    (in float16 when ``half``).
 
     Adam, pixel-wise cross-entropy (UNKNOWN ignored), random horizontal flips. Stops early if the
     source runs out. Returns the weights path and the loss of every step.
@@ -275,28 +276,59 @@ def pretrain_backbone(
         raise ValueError(f"view_source gave fewer than batch_size={batch_size} views")
     info = {"arch": arch, "steps": len(losses), "batch_size": batch_size, "lr": lr, "seed": seed}
     info |= {"final_loss": float(np.mean(losses[-10:])), **(meta or {})}
-    return save_backbone(model.backbone.cpu(), out_path, info), losses
+    return save_backbone(model.backbone.cpu(), out_path, info, half=half), losses
 
 
-def train_house_views(image_size: int = 127, seed: int = 0, views_per_house: int = 64) -> Iterator[View]:
+def shuffled(views: Iterable[View], buffer: int, seed: int = 0) -> Iterator[View]:
+    """``views`` in a random order within a window of ``buffer`` views (so a batch mixes houses)."""
+    if buffer < 1:
+        raise ValueError(f"shuffle buffer must be >= 1, got {buffer}")
+    rng = np.random.default_rng(seed)
+    pool: list[View] = []
+    for view in views:
+        pool.append(view)
+        if len(pool) >= buffer:
+            yield pool.pop(int(rng.integers(len(pool))))
+    rng.shuffle(pool)
+    yield from pool
+
+
+def loss_summary(losses: list[float], windows: int = 10) -> dict[str, float | list[float]]:
+    """A loss curve in a few numbers: the mean of each of ``windows`` equal stretches, first, last, min."""
+    if not losses:
+        raise ValueError("no losses to summarise")
+    parts = np.array_split(np.asarray(losses, dtype=np.float64), min(windows, len(losses)))
+    return {
+        "window_means": [round(float(p.mean()), 4) for p in parts],
+        "first": round(float(losses[0]), 4),
+        "last10_mean": round(float(np.mean(losses[-10:])), 4),
+        "min": round(float(np.min(losses)), 4),
+    }
+
+
+def train_house_views(
+    image_size: int = 64, seed: int = 0, views_per_house: int = 64, visited: list[int] | None = None
+) -> Iterator[View]:
     """Endless random views (rgb, labels) of the **train** houses only, rendered by the world package.
 
-    Houses are visited in a seeded random order, ``views_per_house`` random navigable poses each.
+    Houses are visited in a seeded random order, ``views_per_house`` random navigable poses each;
+    each house's seed is appended to ``visited`` when it is loaded.
     """
-    from evl_bench.world import NavGrid, generate_house, get_renderer, splits
-    from evl_bench.world.geometry import CameraConfig
+    from evl_bench.world import CameraConfig, generate_house, get_renderer, splits
+    from evl_bench.world.navigation import NavGrid
 
     rng = np.random.default_rng(seed)
     camera = CameraConfig(width=image_size, height=image_size)
     renderer = get_renderer()
-    train = list(splits.SPLITS["train"])
+    train = list(splits.split_seeds("train"))
     while True:
         for house_seed in rng.permutation(train):
+            if visited is not None:
+                visited.append(int(house_seed))
             spec = generate_house(int(house_seed))
             scene = renderer.load(spec, camera)
             nav = NavGrid.from_house(spec)
-            x0, y0, x1, y1 = spec.floor_rects()[0]
-            centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2])
-            for pose in nav.sample_poses(rng, centre, 1e3, views_per_house):
+            centre = nav.random_pose(rng).xy  # views over the free space connected to it (the house)
+            for pose in nav.sample_poses(rng, centre, 1e3, views_per_house, min_clearance=0.1):
                 frame = scene.render(pose)
                 yield frame.rgb, frame.labels

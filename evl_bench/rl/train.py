@@ -8,8 +8,10 @@ Reads top to bottom like the paper:
 4. the PPO loop, with learning curves (episode reward, mIoU, #Annotate, #Collect) to CSV and a
    checkpoint every ``checkpoint_every`` updates; ``resume=True`` continues from the last one.
 
-The env is built by ``env_factory`` ("module:function" with ``evl_bench.env.make``'s signature), so
-tests use a fake env and the real run the real one.
+The env is built by ``env_factory`` ("module:function" with ``evl_bench.env.make``'s signature,
+default the real ``evl_bench.env:make``), so tests can also use a fake env. Training episodes are
+random train-split episodes: the vectorised env seeds each env once (``reset(seed=seed + i)``) and
+every later ``reset()`` draws a new train house and start from the env's own generator.
 """
 
 from __future__ import annotations
@@ -31,15 +33,17 @@ from gymnasium.wrappers import FilterObservation
 from sb3_contrib import RecurrentPPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import CSVOutputFormat, HumanOutputFormat, Logger
+from stable_baselines3.common.utils import get_device
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
-from evl_bench.rl.features import default_backbone_path
+from evl_bench.rl.features import FeatureExtractor, default_backbone_path
 from evl_bench.rl.policy import policy_kwargs, policy_observation_keys
 from evl_bench.rl.variants import ANNOTATE, COLLECT, ActionAdapter, AdaptedActions, Variant, get_variant
 
 META_FILE = "rl_meta.json"
 LATEST = "latest.zip"
 CURVES = "curves.csv"
+BACKBONE_FILE = "backbone.pt"
 
 
 # 1. Hyper-parameters -----------------------------------------------------------------------------
@@ -86,7 +90,7 @@ SCALES: dict[str, TrainConfig] = {
     "paper": TrainConfig(env_preset="paper", n_envs=4, n_steps=128),
     "cpu": TrainConfig(env_preset="cpu", total_timesteps=51_200, n_envs=2, n_steps=256, checkpoint_every=5),
     "tiny": TrainConfig(
-        env_preset="tiny", max_steps=32, total_timesteps=256, n_envs=2, n_steps=32, minibatch_size=32,
+        task_id="evl/TinyFixedSteps-v0", env_preset="tiny", max_steps=32, total_timesteps=256, n_envs=2, n_steps=32, minibatch_size=32,
         n_epochs=1, checkpoint_every=1, vec_env="dummy", out_dir="runs/rl/tiny", verbose=False,
     ),
 }  # fmt: skip
@@ -150,16 +154,25 @@ def env_overrides(cfg: TrainConfig, variant: Variant) -> dict[str, Any]:
     }
     if cfg.env_preset is not None:
         out["preset"] = cfg.env_preset
-    if variant.use_phi_res:
-        out["backbone_weights"] = cfg.backbone_weights
     return out | cfg.env_overrides
 
 
+def backbone_path(cfg: TrainConfig) -> Path:
+    """The F_t backbone file of a run: ``backbone_weights`` or the default train-split backbone."""
+    return Path(cfg.backbone_weights) if cfg.backbone_weights else default_backbone_path()
+
+
 def build_env(cfg: TrainConfig) -> gym.Env:
-    """One training env: task env -> episode stats -> variant's actions -> the policy's observation keys."""
+    """One training env: task env (with F_t when the variant has phi_res) -> episode stats -> variant's
+    actions -> the policy's observation keys."""
     torch.set_num_threads(cfg.torch_threads)  # also in SubprocVecEnv workers (their perception uses torch)
     variant = get_variant(cfg.variant)
-    env = resolve(cfg.env_factory)(cfg.task_id, **env_overrides(cfg, variant))
+    overrides = env_overrides(cfg, variant)
+    if variant.use_phi_res:
+        overrides["feature_extractor"] = FeatureExtractor(
+            backbone_path(cfg), device=str(get_device(cfg.device))
+        )
+    env = resolve(cfg.env_factory)(cfg.task_id, **overrides)
     env = EpisodeStats(env)
     movement = resolve(cfg.movement_policy)() if variant.fixed_movement and cfg.movement_policy else None
     env = AdaptedActions(env, ActionAdapter(variant, movement))
@@ -270,12 +283,8 @@ def write_meta(cfg: TrainConfig, out: Path) -> dict:
     variant = get_variant(cfg.variant)
     meta: dict[str, Any] = {"config": asdict(cfg), "variant": variant.to_dict()}
     if variant.use_phi_res:
-        src = Path(cfg.backbone_weights) if cfg.backbone_weights else default_backbone_path()
-        if src.is_file():
-            shutil.copyfile(src, out / "backbone.pt")
-            meta["backbone"] = "backbone.pt"
-        else:  # the env factory computes F_t some other way (e.g. the fake env); the agent then needs it too
-            meta["backbone"] = None
+        shutil.copyfile(backbone_path(cfg), out / BACKBONE_FILE)
+        meta["backbone"] = BACKBONE_FILE
     (out / META_FILE).write_text(json.dumps(meta, indent=2, sort_keys=True))
     return meta
 

@@ -12,14 +12,12 @@ from dataclasses import asdict, dataclass
 from typing import Any, Protocol
 
 import gymnasium as gym
-import numpy as np
 
-from evl_bench.taxonomy import UNKNOWN
+from evl_bench.agents.threshold import ThresholdPerception
+from evl_bench.env.actions import ACTIONS, ANNOTATE, COLLECT, NUM_MOVES
 
-MOVEMENTS = (0, 1, 2, 3, 4)  # MoveForward, MoveLeft, MoveRight, RotateLeft, RotateRight
-ANNOTATE = 5
-COLLECT = 6
-N_ENV_ACTIONS = 7
+MOVEMENTS = tuple(range(NUM_MOVES))  # MoveForward, MoveLeft, MoveRight, RotateLeft, RotateRight
+N_ENV_ACTIONS = len(ACTIONS)
 
 
 @dataclass(frozen=True)
@@ -61,42 +59,22 @@ def get_variant(name: str) -> Variant:
         raise KeyError(f"unknown RL variant {name!r}; valid: {', '.join(VARIANTS)}") from None
 
 
-def unknown_fraction(propagated: np.ndarray) -> float:
-    """Fraction of pixels of a propagated annotation that are UNKNOWN."""
-    return float(np.mean(np.asarray(propagated) == UNKNOWN))
-
-
-class ThresholdPerception:
-    """The pre-specified methods' perception rule (section 3.1): after a movement, Annotate when
-    ``annotate_at`` of P_t is unknown, else Collect when ``collect_at`` is unknown and nothing was
-    collected since the last annotation (so one Collect per annotated view, as the paper's counts)."""
-
-    def __init__(self, collect_at: float = 0.30, annotate_at: float = 0.85):
-        if not 0.0 <= collect_at <= annotate_at <= 1.0:
-            raise ValueError(f"need 0 <= collect_at <= annotate_at <= 1, got {collect_at}, {annotate_at}")
-        self.collect_at, self.annotate_at = collect_at, annotate_at
-        self.collected = False
-
-    def reset(self) -> None:
-        self.collected = False
-
-    def __call__(self, propagated: np.ndarray) -> int | None:
-        u = unknown_fraction(propagated)
-        if u >= self.annotate_at:
-            self.collected = False
-            return ANNOTATE
-        if u >= self.collect_at and not self.collected:
-            self.collected = True
-            return COLLECT
-        return None
-
-
 class MovementPolicy(Protocol):
-    """What ``learnt_perception`` follows: any agent that only returns movement actions 0..4."""
+    """What ``learnt_perception`` follows: an agent whose ``act`` returns movement actions 0..4 only,
+    or a baseline (``baselines.perception.BaselineAgent``), whose ``next_move`` is its movement
+    policy alone (its own perception rule is then never consulted)."""
 
     def reset(self, observation: dict, info: dict) -> None: ...
 
     def act(self, observation: dict) -> int: ...
+
+
+def next_movement(policy: MovementPolicy, observation: dict) -> int:
+    """The movement policy's next movement (``next_move`` when it has one, else ``act``), checked."""
+    move = int(getattr(policy, "next_move", policy.act)(observation))
+    if move not in MOVEMENTS:
+        raise ValueError(f"the movement policy returned {move}; it must return movements 0..4 only")
+    return move
 
 
 class ActionAdapter:
@@ -136,17 +114,14 @@ class ActionAdapter:
         if self.variant.fixed_movement:
             if a > 0:
                 return (ANNOTATE, COLLECT)[a - 1]
-            move = int(self.movement_policy.act(observation))  # type: ignore[union-attr]
-            if move not in MOVEMENTS:
-                raise ValueError(f"the movement policy returned {move}; it must return movements 0..4 only")
-            return move
+            return next_movement(self.movement_policy, observation)  # type: ignore[arg-type]
         return a
 
     def follow_up(self, env_action: int, observation: dict) -> int | None:
         """A perception action to take right after ``env_action`` (the threshold rule), or None."""
         if self.threshold is None or env_action not in MOVEMENTS:
             return None
-        return self.threshold(observation["propagated"])
+        return self.threshold.choose(observation)
 
 
 def _add_terms(total: dict, info: dict) -> None:
