@@ -16,7 +16,6 @@ BASELINES = {
 }
 
 
-
 def bounce_random_perception(**options) -> BounceAgent:
     """Bounce with the random perception strategy (paper Table 5)."""
     return BounceAgent(perception="random", **options)

@@ -33,4 +33,6 @@ def test_exploration_reward_by_hand():
     assert R.exploration_reward(np.array([10.0, 0.0]), np.array([[0.0, 0.0]]), a, b, 0.3) == pytest.approx(a)
     # One move of 25 cm from a single visit: a - b exp(-0.25^2 / 0.18).
     expected = 0.003 - 0.003 * math.exp(-(0.25**2) / (2 * 0.09))
-    assert R.exploration_reward(np.array([0.25, 0.0]), np.array([[0.0, 0.0]]), a, b, 0.3) == pytest.approx(expected)
+    assert R.exploration_reward(np.array([0.25, 0.0]), np.array([[0.0, 0.0]]), a, b, 0.3) == pytest.approx(
+        expected
+    )

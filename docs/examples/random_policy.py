@@ -1,7 +1,7 @@
 """Run one EVAL episode with a uniformly random policy, from Python.
 
-    .venv/bin/python docs/examples/random_policy.py                       # evl/FixedSteps-v0, val episode 0
-    .venv/bin/python docs/examples/random_policy.py evl/TinyFixedSteps-v0  # seconds, tiny house
+.venv/bin/python docs/examples/random_policy.py                       # evl/FixedSteps-v0, val episode 0
+.venv/bin/python docs/examples/random_policy.py evl/TinyFixedSteps-v0  # seconds, tiny house
 """
 
 import sys
@@ -23,7 +23,11 @@ while True:
     if terminated or truncated:
         break
 summary = info["episode_summary"]
-print(f"{task_id}: {summary['n_steps']} steps, {summary['n_annotations']} annotations, {summary['n_collects']} collects")
-print(f"final mIoU {summary['metrics']['miou']:.3f}, accuracy {summary['metrics']['acc']:.3f}, return {ret:.3f}")
+print(
+    f"{task_id}: {summary['n_steps']} steps, {summary['n_annotations']} annotations, {summary['n_collects']} collects"
+)
+print(
+    f"final mIoU {summary['metrics']['miou']:.3f}, accuracy {summary['metrics']['acc']:.3f}, return {ret:.3f}"
+)
 timing = {k: round(v, 2) for k, v in summary["timing"].items()}
 print(f"wall {time.perf_counter() - t0:.1f} s after reset; seconds by component: {timing}")
