@@ -17,7 +17,8 @@ mIoU": low values there mean the network is underfit rather than failing to gene
 
 A variant is a preset name with optional overrides, ``NAME[:field=value,...]``; tuples use ``/``
 (``cpu:image_size=96,widths=48/96/192``). ``--max-minutes`` caps the refinement time of one variant on
-one episode: when it runs out, the remaining training views are dropped and the row says so.
+one episode: when it runs out, the refinement in progress stops (checked every 10 iterations), the
+remaining training views are dropped and the row says "CAPPED".
 """
 
 from __future__ import annotations
@@ -141,24 +142,45 @@ def evaluate(seg: OnlineSegmenter, frames: Sequence[Any], top: np.ndarray | None
     return scores(cm, top_k_classes(cm) if top is None else top)
 
 
+def refine_within(seg: OnlineSegmenter, deadline: float, chunk: int = 10) -> tuple[int, bool]:
+    """``seg.refine()`` run ``chunk`` iterations at a time until the preset's stopping rule fires or
+    ``time.perf_counter()`` passes ``deadline``. Without the deadline this is the same computation as
+    one ``refine()`` (same batches, same steps). Returns (iterations, whether the deadline cut it)."""
+    preset, done = seg.preset, 0
+    try:
+        while True:
+            seg.preset = dataclasses.replace(preset, max_iters=min(chunk, preset.max_iters - done))
+            stats = seg.refine()
+            done += stats.iterations
+            stopped = stats.iterations < seg.preset.max_iters or stats.final_batch_acc > preset.acc_stop
+            if stopped or done >= preset.max_iters:
+                return done, False
+            if time.perf_counter() > deadline:
+                return done, True
+    finally:
+        seg.preset = preset
+
+
 def run_variant(
     preset: PerceptionPreset, pairs: list, refs: list, train_views: list, budget_s: float, device: str
 ) -> dict[str, Any]:
-    """Train on ``pairs`` in order (stopping when ``budget_s`` of refinement ran out) and score."""
+    """Train on ``pairs`` in order until ``budget_s`` seconds of refinement ran out, then score."""
     seg = OnlineSegmenter(preset, seed=0, device=device)
-    refine_s, iters = 0.0, []
+    start, iters, cut = time.perf_counter(), [], False
     for image, labels in pairs:
-        if refine_s >= budget_s:
+        seg.add(image, labels)
+        n, cut = refine_within(seg, start + budget_s)
+        iters.append(n)
+        if cut:
             break
-        stats = seg.add_and_refine(image, labels)
-        refine_s += stats.seconds
-        iters.append(stats.iterations)
+    refine_s = time.perf_counter() - start
     it = np.array(iters)
     return {
         **evaluate(seg, refs),
         "train_miou": evaluate(seg, train_views)["miou"],
         "refinements": len(iters),
         "planned": len(pairs),
+        "cut": cut,
         "refine_s": refine_s,
         "s_per_iter": refine_s / max(int(it.sum()), 1),
         "iters_mean": float(it.mean()),
@@ -169,7 +191,9 @@ def run_variant(
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--variants", nargs="+", default=["paper", "cpu"])
     parser.add_argument("--houses", type=int, default=2, help="the first N val houses")
     parser.add_argument("--starts", type=int, default=1)
@@ -180,16 +204,22 @@ def main() -> None:
     parser.add_argument("--radius", type=float, default=5.0)
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--device", default="auto")
-    parser.add_argument("--max-minutes", type=float, default=8.0, help="refinement cap per variant and episode")
+    parser.add_argument(
+        "--max-minutes", type=float, default=8.0, help="refinement cap per variant and episode"
+    )
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     from evl_bench.world.splits import split_seeds
 
     variants = [parse_variant(v) for v in args.variants]
     seg_device = OnlineSegmenter(get_preset("tiny"), 0, args.device).device
-    print(f"device: {seg_device} ({args.threads} threads); data: SAPIEN val houses, {args.steps}-step random walk,")
+    print(
+        f"device: {seg_device} ({args.threads} threads); data: SAPIEN val houses, {args.steps}-step random walk,"
+    )
     print(f"annotate every {args.every}{', collect half-way (geometric flow)' if args.collect else ''},")
-    print(f"{args.refs} reference views within {args.radius} m; cap {args.max_minutes} min per variant and episode")
+    print(
+        f"{args.refs} reference views within {args.radius} m; cap {args.max_minutes} min per variant and episode"
+    )
     header = (
         f"{'variant':28} {'house':>5} {'st':>2} {'size':>4} {'refines':>7} {'mIoU':>6} {'acc':>6} {'top10':>6}"
         f" {'trainIoU':>8} {'refine s':>8} {'s/iter':>7} {'iters mean/med/max':>18} {'at cap':>6}"
@@ -210,7 +240,7 @@ def main() -> None:
                         continue
                     r = run_variant(preset, pairs, refs, annotated, args.max_minutes * 60, args.device)
                     totals[name].append(r)
-                    capped = "" if r["refinements"] == r["planned"] else f"  CAPPED at {r['refinements']}/{r['planned']}"
+                    capped = f"  CAPPED in refinement {r['refinements']}/{r['planned']}" if r["cut"] else ""
                     it = f"{r['iters_mean']:.1f}/{r['iters_median']:.0f}/{r['iters_max']}"
                     print(
                         f"{name:28} {house:5d} {start_index:2d} {size:4d} {r['refinements']:7d} {r['miou']:6.3f}"
@@ -220,7 +250,10 @@ def main() -> None:
                     )
     print("\n# mean over episodes")
     for name, rows in totals.items():
-        mean = {k: float(np.mean([r[k] for r in rows])) for k in ("miou", "acc", "miou_top10", "train_miou", "refine_s")}
+        mean = {
+            k: float(np.mean([r[k] for r in rows]))
+            for k in ("miou", "acc", "miou_top10", "train_miou", "refine_s")
+        }
         iters = sum(r["iters_mean"] * r["refinements"] for r in rows)
         seconds = sum(r["refine_s"] for r in rows)
         print(
