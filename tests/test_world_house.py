@@ -14,9 +14,10 @@ from scipy import ndimage
 
 from evl_bench.taxonomy import MPCAT40
 from evl_bench.world.house import ROOM_TYPES, HouseSpec, generate_house
+from evl_bench.world.splits import split_seeds
 from evl_bench.world.textures import make_texture, spec_hash, texture_file
 
-TRAIN_LIKE = range(61)
+TRAIN_LIKE = split_seeds("train")  # the 61 train houses themselves
 # groups appended on purpose over walls / openings / ceiling (not placed by the collision search)
 UNCHECKED = {"door_frame", "window_frame", "beam", "ceiling_lamp", "blinds"}
 
@@ -73,6 +74,11 @@ def test_class_coverage(houses):
     assert union <= set(MPCAT40)
     assert len(union) >= 28, sorted(union)
     assert min(len(c) for c in per_house) >= 12
+
+
+def test_every_evaluation_house_has_at_least_12_classes():
+    for seed in split_seeds("val") + split_seeds("test"):
+        assert len(generate_house(seed).classes()) >= 12, seed
 
 
 def _aabb2(g):
