@@ -2,7 +2,7 @@
 # Accumulate the committed benchmark results, resumably, in the order the project needs them:
 # fixed-steps test for every baseline, then val, then fixed budget, then the perception-strategy
 # variants of Tables 4/5 (val). Episodes go in chunks of 12 (3 houses x 4 starts on test) across all
-# agents, so that an interrupted session leaves every agent with the same episodes (paired rows).
+# agents (the first test chunks are one house, 4 starts), so that an interrupted session leaves every agent with the same episodes (paired rows).
 # Rerun it in the next session: finished episodes are skipped (--resume).
 #   scripts/run_results.sh [WORKERS]
 set -uo pipefail
@@ -20,7 +20,7 @@ run() {  # task split agents chunk...
     done
   done
 }
-run evl/FixedSteps-v0 test "$BASELINES" 0-11 12-23 24-35 36-47 48-59 60-71
+run evl/FixedSteps-v0 test "$BASELINES" 0-3 4-7 8-11 12-23 24-35 36-47 48-59 60-71
 run evl/FixedSteps-v0 val "$BASELINES" 0-10 11-21 22-32
 run evl/FixedBudget-v0 test "$BASELINES" 0-11 12-23 24-35 36-47 48-59 60-71
 run evl/FixedBudget-v0 val "$BASELINES" 0-10 11-21 22-32

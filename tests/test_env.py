@@ -203,3 +203,17 @@ def test_the_documented_random_policy_example_runs():
     out = subprocess.run([sys.executable, str(script), TASK], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
     assert f"{TASK}: 12 steps" in out.stdout and "final mIoU" in out.stdout
+
+
+def test_parallel_env_shares_one_budget_and_only_body_0_gets_ground_truth():
+    from evl_bench.taxonomy import UNKNOWN
+
+    penv = evl.make_parallel("evl/TinyFixedBudget-v0", num_agents=2)
+    obs, _ = penv.reset(seed=0, options={"split": "val", "episode": 0})
+    assert (obs["agent_1"]["propagated"] == UNKNOWN).all() and (obs["agent_0"]["propagated"] != UNKNOWN).all()
+    budget = penv.task.max_annotations  # 3
+    _, _, terms, _, infos = penv.step({"agent_0": ANNOTATE, "agent_1": ANNOTATE})
+    assert infos["agent_0"]["n_annotations"] == 2 and not terms["agent_0"]
+    _, rewards, terms, _, infos = penv.step({"agent_0": ANNOTATE, "agent_1": ANNOTATE})
+    assert infos["agent_1"]["n_annotations"] == budget and terms["agent_0"] and terms["agent_1"]
+    assert infos["agent_1"]["reward_terms"]["annotation_penalty"] == 0.0  # its Annotate came too late

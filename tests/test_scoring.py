@@ -240,7 +240,8 @@ def test_leaderboard_is_byte_for_byte_reproducible_and_separates_the_floor_plan(
     assert "| 2 | b | 0.300 [0.300, 0.300] |" in comparable and "depth, pose" in comparable
     assert "| 1 | sf | 0.500 [0.500, 0.500] |" in with_map and "sf" not in comparable
     assert (
-        "| Rank | Method | mIoU | Acc | #Ann | #Coll | AUC@6 | Episodes (ok / errors) | Privileged |" in text
+        "| Rank | Method | mIoU | Acc | mIoU@10 | #Ann | #Coll | AUC@20 | Episodes (ok / errors) | Privileged |"
+        in text
     )
 
 
@@ -388,3 +389,17 @@ def test_leaderboard_includes_verified_bundles_and_rejects_duplicates(tmp_path, 
     assert load_results(root)[0] == load_results(tmp_path / "results")[0]
     assert all(r["agent"] != "mine" for r in load_results(root)[0])
     assert cli(["leaderboard", "--results", str(root), "--bundle", str(bundle), "--n-boot", "50"]) == 0
+
+
+def test_leaderboard_auc_does_not_depend_on_the_other_agents():
+    from evl_bench.scoring.leaderboard import section_markdown
+
+    def auc_cell(text: str, agent: str) -> str:
+        row = next(line for line in text.splitlines() if line.startswith("| ") and f"| {agent} |" in line)
+        return row.split(" | ")[7]
+
+    alone = [rec("a", 0, n_ann=3), rec("a", 1, n_ann=4)]
+    crowded = alone + [rec("heavy", 0, n_ann=60), rec("heavy", 1, n_ann=70)]
+    assert auc_cell(section_markdown(alone, n_boot=50), "a") == auc_cell(
+        section_markdown(crowded, n_boot=50), "a"
+    )

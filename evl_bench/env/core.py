@@ -110,7 +110,7 @@ class EVALEnv(gym.Env):
             "reference_radius_m": self.task.reference_radius_m,
             "max_steps": self.task.max_steps,
             "max_annotations": self.task.max_annotations,
-            **ep.body_info(0),
+            **ep.body_info(0, with_scores=False),  # the reference views stay hidden
         }
         if self.privileged & {"pose", "floor_plan"}:
             info["start_pose"] = ep.bodies[0].pose.to_list()

@@ -114,7 +114,8 @@ class Episode:
             frames = [self.world.scene.render(p) for p in poses]
         self._ref_images = np.stack([f.rgb for f in refs])
         self._ref_labels = np.stack([f.labels for f in refs])
-        counts = np.bincount(self._ref_labels.ravel(), minlength=NUM_CLASSES)
+        labelled = self._ref_labels[self._ref_labels != UNKNOWN]
+        counts = np.bincount(labelled, minlength=NUM_CLASSES)[:NUM_CLASSES]
         self._top_classes = top_k_classes(counts, k=self.task.rewards.top_k_classes)
 
         net_seed = int(rng("network").integers(2**31 - 1))
@@ -125,8 +126,10 @@ class Episode:
         self.t = 0
         self.n_annotations = 0
         self.n_collects = 0
+        # Only the first body's view comes with its ground truth; the others start knowing nothing.
         self.bodies = [
-            Body(p, f, f.labels.copy(), visited=[p.xy]) for p, f in zip(poses, frames, strict=True)
+            Body(p, f, f.labels.copy() if i == 0 else np.full_like(f.labels, UNKNOWN), visited=[p.xy])
+            for i, (p, f) in enumerate(zip(poses, frames, strict=True))
         ]
         self._refine(frames[0].rgb, frames[0].labels)  # the first view's ground truth is given
         self.scores = self._evaluate()
@@ -146,8 +149,11 @@ class Episode:
                 visited = np.array([x for b in self.bodies for x in b.visited])
                 terms["exploration"] = R.exploration_reward(body.pose.xy, visited, rw.a, rw.b, rw.bandwidth_m)
             return terms
-        before = self.scores["miou_top10"]
         annotate = action == ANNOTATE
+        budget = self.task.max_annotations
+        if annotate and budget is not None and self.n_annotations >= budget:
+            return terms  # another agent spent the last annotation this step: nothing happens
+        before = self.scores["miou_top10"]
         if annotate:
             self.n_annotations += 1
             body.propagated = body.frame.labels.copy()
@@ -221,17 +227,20 @@ class Episode:
             "acc": self.scores["acc"],
         }
 
-    def body_info(self, i: int) -> dict[str, Any]:
+    def body_info(self, i: int, with_scores: bool = True) -> dict[str, Any]:
+        """Counters and body state; ``with_scores`` adds the network's current reference-view mIoU /
+        accuracy (for training curves: the runner never hands step infos to agents)."""
         b = self.bodies[i]
-        return {
+        info = {
             "step": self.t,
             "n_annotations": self.n_annotations,
             "n_collects": self.n_collects,
             "collided": bool(b.collided),
             "unknown_fraction": unknown_fraction(b.propagated),
-            "miou": self.scores["miou"],
-            "acc": self.scores["acc"],
         }
+        if with_scores:
+            info.update(miou=self.scores["miou"], acc=self.scores["acc"])
+        return info
 
     def summary(self, privileged: frozenset[str]) -> dict[str, Any]:
         """What the runner stores for the episode (see evl_bench.runner.records)."""

@@ -76,7 +76,7 @@ class EVALParallelEnv(ParallelEnv):
             a: body_observation(ep, i, self.privileged, self.feature_extractor)
             for i, a in enumerate(self.agents)
         }
-        infos = {a: ep.body_info(i) for i, a in enumerate(self.agents)}
+        infos = {a: ep.body_info(i, with_scores=False) for i, a in enumerate(self.agents)}
         return obs, infos
 
     def step(self, actions: dict[str, Any]):

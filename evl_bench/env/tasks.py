@@ -92,9 +92,16 @@ class TaskSpec:
         return json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
 
     def spec_hash(self) -> str:
-        """sha256 of the canonical JSON of the spec (the description excluded)."""
+        """sha256 of the canonical JSON of the spec (the description excluded), together with the
+        perception preset's parameters and the propagation settings it names, so that editing a preset
+        or the flow check can never mix old and new results under one hash."""
+        from evl_bench.perception.flow import flow_settings
+        from evl_bench.perception.presets import get_preset
+
         d = self.to_dict()
         d.pop("description")
+        d["perception_preset"] = get_preset(self.preset).to_dict()
+        d["propagation"] = flow_settings()
         return "sha256:" + hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
     def replace(self, **changes: Any) -> TaskSpec:

@@ -14,6 +14,17 @@ from typing import Any
 import cv2
 import numpy as np
 
+#: The settings that decide what label propagation does; part of every task's spec hash.
+FB_THRESHOLD_PX = 2.0  # the paper's forward-backward consistency threshold
+DIS_PRESET = "medium"  # ULTRAFAST / FAST fail on 15-degree turns
+DIS_ALIGN = True  # start DIS from a phase-correlation shift (see dis_flow)
+
+
+def flow_settings() -> dict[str, object]:
+    """The propagation settings a task's results depend on (hashed into the task spec)."""
+    return {"fb_threshold_px": FB_THRESHOLD_PX, "dis_preset": DIS_PRESET, "dis_align": DIS_ALIGN}
+
+
 DIS_PRESETS = {
     "ultrafast": cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST,
     "fast": cv2.DISOPTICAL_FLOW_PRESET_FAST,
@@ -78,7 +89,9 @@ def geometric_flow_pair(
     )
 
 
-def dis_flow(rgb_a: np.ndarray, rgb_b: np.ndarray, preset: str = "medium", align: bool = True) -> np.ndarray:
+def dis_flow(
+    rgb_a: np.ndarray, rgb_b: np.ndarray, preset: str = DIS_PRESET, align: bool = DIS_ALIGN
+) -> np.ndarray:
     """Dense flow A -> B estimated from RGB with OpenCV's DIS (float32 (H, W, 2)).
 
     MEDIUM is the default: ULTRAFAST/FAST lose track on 15-degree rotations (dependency notes).
@@ -141,7 +154,7 @@ def inside_image(x: np.ndarray, y: np.ndarray, h: int, w: int) -> np.ndarray:
         return (x >= -0.5) & (x < w - 0.5) & (y >= -0.5) & (y < h - 0.5)
 
 
-def fb_consistent(flow_ab: np.ndarray, flow_ba: np.ndarray, threshold: float = 2.0) -> np.ndarray:
+def fb_consistent(flow_ab: np.ndarray, flow_ba: np.ndarray, threshold: float = FB_THRESHOLD_PX) -> np.ndarray:
     """Mask over A: ``|flow_ab(p) + flow_ba(p + flow_ab(p))| < threshold`` (bilinear sampling of
     ``flow_ba``); False where ``p + flow_ab(p)`` leaves the image or the flow is not finite."""
     fab, fba = np.asarray(flow_ab, np.float64), np.asarray(flow_ba, np.float64)

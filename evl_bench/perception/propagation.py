@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from evl_bench.perception.flow import fb_consistent, inside_image
+from evl_bench.perception.flow import FB_THRESHOLD_PX, fb_consistent, inside_image
 from evl_bench.taxonomy import UNKNOWN
 
 
@@ -34,7 +34,7 @@ def propagate(labels_a: np.ndarray, flow_b_to_a: np.ndarray, valid_b: np.ndarray
 
 
 def propagate_step(
-    labels_a: np.ndarray, flow_ab: np.ndarray, flow_ba: np.ndarray, threshold: float = 2.0
+    labels_a: np.ndarray, flow_ab: np.ndarray, flow_ba: np.ndarray, threshold: float = FB_THRESHOLD_PX
 ) -> np.ndarray:
     """One move: B's consistency mask (flow_ba checked against flow_ab), then :func:`propagate`."""
     valid_b = fb_consistent(flow_ba, flow_ab, threshold)

@@ -19,7 +19,7 @@ import pandas as pd
 from evl_bench.runner.records import RecordError, find_results_files, read_results_file
 from evl_bench.scoring import stats
 from evl_bench.scoring.bundle import MANIFEST, Bundle, check_task_hash, verify_bundle
-from evl_bench.scoring.tables import PROTOCOLS, format_table, sections, summarize
+from evl_bench.scoring.tables import AUC_HORIZON, PROTOCOLS, format_table, protocol_of, sections, summarize
 
 MAP_KEYS = frozenset({"floor_plan"})
 PROTOCOL_TITLES = {"fixed_steps": "fixed episode length (the paper's Table 1)",
@@ -80,7 +80,8 @@ def section_markdown(
     records: list[dict[str, Any]], n_boot: int = stats.N_BOOT, seed: int = stats.SEED
 ) -> str:
     """The markdown section of one (task, split)."""
-    df = summarize(records, n_boot=n_boot, seed=seed)
+    protocol = protocol_of(records[0]["task_id"], records[0].get("protocol"))
+    df = summarize(records, n_boot=n_boot, seed=seed, auc_n=AUC_HORIZON[protocol])
     a = df.attrs
     count_col = PROTOCOLS[a["protocol"]][0]
     shown = format_table(df)
@@ -93,6 +94,7 @@ def section_markdown(
             "Method",
             "mIoU",
             "Acc",
+            "mIoU@10",
             count_col,
             "#Coll",
             f"AUC@{a['auc_n']}",
@@ -106,7 +108,9 @@ def section_markdown(
         f"## {a['task_id']} · {a['split']}\n",
         f"Protocol: {PROTOCOL_TITLES[a['protocol']]}. Task hash `{a['task_hash']}`. "
         f"AUC@{a['auc_n']}: mean mIoU over the first {a['auc_n']} annotations (area under the "
-        "mIoU-vs-annotations curve divided by its width).\n",
+        "mIoU-vs-annotations curve divided by its width; an episode's curve is held at its last value). "
+        "mIoU is over the classes present in the reference views' ground truth; mIoU@10 over the 10 "
+        "largest of them (the paper's reward mIoU).\n",
     ]
     groups = (("Comparable agents (no floor plan)", ~uses_map),
               ("Agents with the floor plan (full spatial knowledge: an upper bound, not comparable)", uses_map))  # fmt: skip

@@ -27,7 +27,11 @@ PROTOCOLS: dict[str, tuple[str, str]] = {
     "fixed_steps": ("#Ann", "n_annotations"),
     "fixed_budget": ("#Steps", "n_steps"),
 }
-METRICS = (("mIoU", "miou"), ("Acc", "acc"))
+METRICS = (("mIoU", "miou"), ("Acc", "acc"), ("mIoU@10", "miou_top10"))
+#: The leaderboard's fixed AUC horizon per protocol, so that no agent's AUC depends on which other
+#: agents are in the table: 20 annotations (about what the paper's agents used in 256 steps) for fixed
+#: steps, the whole 100-annotation budget for fixed budget (the paper's figure 5).
+AUC_HORIZON = {"fixed_steps": 20, "fixed_budget": 100}
 Section = tuple[str, str]  # (task_id, split)
 
 
@@ -96,21 +100,24 @@ def auc_horizon(records: Iterable[dict[str, Any]]) -> int:
 
 
 def summarize(
-    records: list[dict[str, Any]], n_boot: int = stats.N_BOOT, seed: int = stats.SEED
+    records: list[dict[str, Any]],
+    n_boot: int = stats.N_BOOT,
+    seed: int = stats.SEED,
+    auc_n: int | None = None,
 ) -> pd.DataFrame:
     """One row per agent for one (task, split): the paper's table for its protocol, with intervals.
 
     Columns: ``Method``; for each of mIoU, Acc, the protocol's count (#Ann or #Steps), #Coll and
     AUC the mean and ``<col>_lo`` / ``<col>_hi``; ``ok``, ``errors``; ``privileged`` (a sorted
     tuple). ``AUC`` is the mean over episodes of the area under the mIoU-vs-annotations step curve
-    on [0, N] divided by N, where N (``df.attrs["auc_n"]``) is the most annotations of any ok
-    episode in the section (an episode's curve counts 0 before its first measurement and is held
+    on [0, N] divided by N, where N (``df.attrs["auc_n"]``) is ``auc_n`` if given, else the most
+    annotations of any ok episode in the section (an episode's curve counts 0 before its first measurement and is held
     after its last). Rows are sorted by mIoU (best first), then name. ``df.attrs`` holds task_id,
     split, task_hash, protocol and auc_n.
     """
     task_id, split, task_hash, protocol = _section_info(records)
     count_col, count_field = PROTOCOLS[protocol]
-    n_auc = auc_horizon(records)
+    n_auc = auc_horizon(records) if auc_n is None else auc_n
     columns = [*(m for m, _ in METRICS), count_col, "#Coll", "AUC"]
     rows = []
     for agent, recs in by_agent(records).items():
