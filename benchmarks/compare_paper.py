@@ -1,0 +1,74 @@
+"""Side-by-side table of our baselines' results and the paper's Tables 1 and 2 (test split).
+
+    .venv/bin/python benchmarks/compare_paper.py [--results results] [--split test]
+
+Ours: means over the committed result files, restricted to the episodes that every agent with results
+has finished (so the rows compare like with like while a split is unfinished; ``--all`` drops that). Paper: Nilsson et al. (AAAI 2021), Tables 1 and 2,
+Matterport3D test scenes. Orderings are printed for both, since magnitudes are not comparable
+(procedural houses, a smaller perception preset, DIS instead of PWC-Net flow).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from evl_bench.scoring.commands import registry_task_hash
+from evl_bench.scoring.leaderboard import load_results
+from evl_bench.scoring.tables import by_agent
+
+PAPER = {  # method: (mIoU, Acc, #Ann or #Steps, #Coll)
+    "evl/FixedSteps-v0": {
+        "space-filler": (0.439, 0.769, 24.7, 23.9), "rl-agent": (0.394, 0.727, 16.7, 15.2),
+        "frontier": (0.385, 0.735, 24.2, 21.6), "bounce": (0.357, 0.708, 29.6, 26.0),
+        "rotate": (0.295, 0.661, 34.3, 32.7), "random": (0.204, 0.566, 29.1, 19.5),
+    },
+    "evl/FixedBudget-v0": {
+        "space-filler": (0.600, 0.863, 1048, 91), "rl-agent": (0.507, 0.796, 1541, 94),
+        "frontier": (0.485, 0.796, 998, 84), "bounce": (0.464, 0.776, 861, 87),
+        "rotate": (0.303, 0.668, 752, 96), "random": (0.242, 0.595, 910, 64),
+    },
+}  # fmt: skip
+
+
+def mean(xs: list[float]) -> float:
+    return sum(xs) / len(xs) if xs else float("nan")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--results", default="results")
+    p.add_argument("--split", default="test")
+    p.add_argument("--all", action="store_true", help="every finished episode, not only the common ones")
+    args = p.parse_args()
+    records, _ = load_results(args.results, task_hash=registry_task_hash)
+    for task_id, paper in PAPER.items():
+        recs = [
+            r for r in records if r["task_id"] == task_id and r["split"] == args.split and r["status"] == "ok"
+        ]
+        count = "#Ann" if "Steps" in task_id else "#Steps"
+        field = "n_annotations" if "Steps" in task_id else "n_steps"
+        print(f"\n### {task_id} ({args.split}) vs the paper's Table {1 if 'Steps' in task_id else 2}\n")
+        print(
+            f"| Method | episodes | mIoU | mIoU@10 | Acc | {count} | #Coll | paper mIoU | paper Acc | paper {count} | paper #Coll |"
+        )
+        print("|---|---|---|---|---|---|---|---|---|---|---|")
+        ours = by_agent(recs)
+        if ours and not args.all:
+            common = set.intersection(*({r["episode"] for r in rs} for rs in ours.values()))
+            ours = {a: [r for r in rs if r["episode"] in common] for a, rs in ours.items()}
+            print(f"Episodes common to all {len(ours)} agents: {len(common)}\n")
+        for agent, pv in paper.items():
+            rs = ours.get(agent, [])
+            if rs:
+                m = [mean([r["metrics"][k] for r in rs]) for k in ("miou", "miou_top10", "acc")]
+                c = [mean([r[field] for r in rs]), mean([r["n_collects"] for r in rs])]
+                cells = f"{len(rs)} | {m[0]:.3f} | {m[1]:.3f} | {m[2]:.3f} | {c[0]:.1f} | {c[1]:.1f}"
+            else:
+                cells = "0 | - | - | - | - | -"
+            print(f"| {agent} | {cells} | {pv[0]:.3f} | {pv[1]:.3f} | {pv[2]} | {pv[3]} |")
+        ranked = sorted(ours, key=lambda a: -mean([r["metrics"]["miou"] for r in ours[a]]))
+        print(f"\nOrder by mIoU, ours: {' > '.join(ranked) or '-'}; paper: {' > '.join(paper)}")
+
+
+if __name__ == "__main__":
+    main()
