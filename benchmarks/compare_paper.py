@@ -47,16 +47,15 @@ def main() -> None:
         ]
         count = "#Ann" if "Steps" in task_id else "#Steps"
         field = "n_annotations" if "Steps" in task_id else "n_steps"
+        ours = by_agent(recs)
+        if ours and not args.all:
+            common = set.intersection(*({r["episode"] for r in rs} for rs in ours.values()))
+            ours = {a: [r for r in rs if r["episode"] in common] for a, rs in ours.items()}
         print(f"\n### {task_id} ({args.split}) vs the paper's Table {1 if 'Steps' in task_id else 2}\n")
         print(
             f"| Method | episodes | mIoU | mIoU@10 | Acc | {count} | #Coll | paper mIoU | paper Acc | paper {count} | paper #Coll |"
         )
         print("|---|---|---|---|---|---|---|---|---|---|---|")
-        ours = by_agent(recs)
-        if ours and not args.all:
-            common = set.intersection(*({r["episode"] for r in rs} for rs in ours.values()))
-            ours = {a: [r for r in rs if r["episode"] in common] for a, rs in ours.items()}
-            print(f"Episodes common to all {len(ours)} agents: {len(common)}\n")
         for agent, pv in paper.items():
             rs = ours.get(agent, [])
             if rs:
