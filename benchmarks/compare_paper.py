@@ -52,6 +52,10 @@ def main() -> None:
             common = set.intersection(*({r["episode"] for r in rs} for rs in ours.values()))
             ours = {a: [r for r in rs if r["episode"] in common] for a, rs in ours.items()}
         print(f"\n### {task_id} ({args.split}) vs the paper's Table {1 if 'Steps' in task_id else 2}\n")
+        if ours and not args.all:
+            print(
+                f"Means over the {len(common)} episodes that all {len(ours)} agents with results finished.\n"
+            )
         print(
             f"| Method | episodes | mIoU | mIoU@10 | Acc | {count} | #Coll | paper mIoU | paper Acc | paper {count} | paper #Coll |"
         )
