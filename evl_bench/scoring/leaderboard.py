@@ -76,6 +76,17 @@ def markdown_table(df: pd.DataFrame) -> str:
     return "\n".join("| " + " | ".join(_cell(str(c)) for c in row) + " |" for row in rows) + "\n"
 
 
+def _split_size_note(task_id: str, split: str) -> str:
+    """' The split has N episodes ...' for a registered task (rows counting fewer are unfinished)."""
+    from evl_bench.env.tasks import get_task
+
+    try:
+        n = get_task(task_id).num_episodes(split)
+    except (KeyError, ValueError):
+        return ""
+    return f" The split has {n} episodes: a row counting fewer is unfinished, compare such rows with `evl-bench score --reference`."
+
+
 def section_markdown(
     records: list[dict[str, Any]], n_boot: int = stats.N_BOOT, seed: int = stats.SEED
 ) -> str:
@@ -110,7 +121,7 @@ def section_markdown(
         f"AUC@{a['auc_n']}: mean mIoU over the first {a['auc_n']} annotations (area under the "
         "mIoU-vs-annotations curve divided by its width; an episode's curve is held at its last value). "
         "mIoU is over the classes present in the reference views' ground truth; mIoU@10 over the 10 "
-        "largest of them (the paper's reward mIoU).\n",
+        "largest of them (the paper's reward mIoU)." + _split_size_note(a["task_id"], a["split"]) + "\n",
     ]
     groups = (("Comparable agents (no floor plan)", ~uses_map),
               ("Agents with the floor plan (full spatial knowledge: an upper bound, not comparable)", uses_map))  # fmt: skip
