@@ -18,7 +18,9 @@ from evl_bench.world.geometry import CameraConfig
 
 
 def observation_space(
-    camera: CameraConfig, privileged: frozenset[str], feature_shape: tuple[int, ...] | None
+    camera: CameraConfig,
+    privileged: frozenset[str],
+    feature_extractor: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> spaces.Dict:
     """image I_t, predicted segmentation S_t, propagated annotation P_t (255 = unknown), the bump
     sensor; F_t when asked for; pose / depth only for agents that declared them."""
@@ -29,8 +31,9 @@ def observation_space(
         "propagated": spaces.Box(0, 255, (H, W), np.uint8),
         "collided": spaces.Discrete(2),
     }
-    if feature_shape is not None:
-        obs["features"] = spaces.Box(-np.inf, np.inf, feature_shape, np.float32)
+    if feature_extractor is not None:  # F_t's shape: run the extractor once on a blank image
+        shape = np.asarray(feature_extractor(np.zeros((H, W, 3), np.uint8))).shape
+        obs["features"] = spaces.Box(-np.inf, np.inf, shape, np.float32)
     if "pose" in privileged:
         obs["pose"] = spaces.Box(-np.inf, np.inf, (3,), np.float32)
     if "depth" in privileged:
@@ -82,11 +85,7 @@ class EVALEnv(gym.Env):
         self.feature_extractor = feature_extractor if features else None
         preset = get_preset(self.task.preset)
         self.camera = CameraConfig(width=preset.image_size, height=preset.image_size)
-        feature_shape = None
-        if self.feature_extractor is not None:
-            probe = np.zeros((self.camera.height, self.camera.width, 3), np.uint8)
-            feature_shape = tuple(np.asarray(self.feature_extractor(probe)).shape)
-        self.observation_space = observation_space(self.camera, self.privileged, feature_shape)
+        self.observation_space = observation_space(self.camera, self.privileged, self.feature_extractor)
         self.action_space = spaces.Discrete(len(ACTIONS))
         self.render_mode = render_mode
         self.episode = Episode(self.task, preset, self.camera, device)

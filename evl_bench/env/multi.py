@@ -47,12 +47,7 @@ class EVALParallelEnv(ParallelEnv):
         self.feature_extractor = feature_extractor
         preset = get_preset(self.task.preset)
         self.camera = CameraConfig(width=preset.image_size, height=preset.image_size)
-        feature_shape = None
-        if feature_extractor is not None:
-            feature_shape = tuple(
-                np.asarray(feature_extractor(np.zeros((preset.image_size,) * 2 + (3,), np.uint8))).shape
-            )
-        self._obs_space = observation_space(self.camera, self.privileged, feature_shape)
+        self._obs_space = observation_space(self.camera, self.privileged, feature_extractor)
         self._act_space = spaces.Discrete(len(ACTIONS))
         self.episode = Episode(self.task, preset, self.camera, device)
         self._rng = np.random.default_rng()
