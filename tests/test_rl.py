@@ -199,6 +199,41 @@ def test_saved_checkpoint_acts_deterministically(tmp_path, monkeypatch):
         RLAgent(tmp_path / "missing.zip")
 
 
+def test_exported_policy_acts_as_the_training_checkpoint(tmp_path):
+    from evl_bench.rl.agent import POLICY_FILE, export_policy, load_policy
+
+    train(tiny(tmp_path, total_timesteps=64))
+    run = tmp_path / "run"
+    first = run_agent(RLAgent(run), 3)
+    exact = export_policy(run, tmp_path / "exact", half=False)
+    assert exact.name == POLICY_FILE and (tmp_path / "exact" / "rl_meta.json").is_file()
+    assert (tmp_path / "exact" / "curves.csv").is_file()
+    assert run_agent(RLAgent(tmp_path / "exact"), 3) == first  # float32: the same actions
+    assert RLAgent(run).name == "rl-agent" and RLAgent(tmp_path / "exact").name == "rl-full-0k"
+    half = export_policy(run, tmp_path / "half")
+    assert half.stat().st_size < 0.6 * exact.stat().st_size < 0.6 * (run / "latest.zip").stat().st_size
+    # float16 storage: the action distribution within rounding of the training checkpoint's
+    env = FakeEVLEnv(image_size=32, max_steps=8)
+    obs, _ = env.reset(options={"episode": 0})
+    agent = RLAgent(run)
+    batch = agent.policy_observation(obs)
+    probs = []
+    for path in (run / "latest.zip", half):
+        policy = load_policy(path)
+        lstm = policy.lstm_actor
+        state = (torch.zeros(lstm.num_layers, 1, lstm.hidden_size),) * 2
+        dist, _ = policy.get_distribution(policy.obs_to_tensor(batch)[0], (state[0], state[1]), torch.ones(1))
+        probs.append(dist.distribution.probs.detach())
+    assert torch.allclose(probs[0], probs[1], atol=1e-2)
+    with pytest.raises(ValueError, match="not an sb3 checkpoint"):
+        bogus = tmp_path / "bogus.zip"
+        import zipfile
+
+        with zipfile.ZipFile(bogus, "w") as z:
+            z.writestr("data", "{}")
+        load_policy(bogus)
+
+
 def test_agent_keeps_lstm_state_within_an_episode(tmp_path):
     train(tiny(tmp_path, total_timesteps=64))
     agent = RLAgent(tmp_path / "run")
@@ -312,3 +347,20 @@ def test_env_features_from_backbone_match_agent_features(tmp_path):
 def test_policy_kwargs_are_the_papers():
     kw = policy_kwargs()
     assert kw["lstm_hidden_size"] == 256 and kw["net_arch"] == dict(pi=[], vf=[])
+
+
+def test_cpu_fast_scale_trains_with_the_cheaper_reward_model_only():
+    from evl_bench.perception.presets import get_preset
+    from evl_bench.rl.train import env_overrides
+
+    cfg = make_config("cpu-fast")
+    over = env_overrides(cfg, get_variant(cfg.variant))
+    assert over["preset"] == "rl-train" and over["n_reference"] == 16 and over["flow"] == "geometric"
+    assert cfg.batch_size == 512 and cfg.learning_rate == 1e-4 and cfg.gamma == 0.99
+    cheap, full = get_preset("rl-train"), get_preset("cpu")
+    # the same network and images as the evaluation tasks' preset; only the refinement cap is lower
+    assert (cheap.image_size, cheap.widths, cheap.acc_stop) == (full.image_size, full.widths, full.acc_stop)
+    assert cheap.max_iters < full.max_iters
+    import evl_bench.env as evl
+
+    assert "rl-train" not in {evl.get_task(t).preset for t in evl.list_tasks()}

@@ -1,10 +1,14 @@
 """The trained RL agent as an evl-bench agent plugin (``rl-agent``).
 
-``RLAgent(checkpoint)`` loads a ``train-rl`` run (its folder, or one of its ``.zip`` checkpoints;
-default ``$EVL_RL_CHECKPOINT``, which is how the ``rl-agent`` entry point, constructed without
-arguments, finds it: ``EVL_RL_CHECKPOINT=runs/rl/full-cpu evl-bench run rl-agent ...``), keeps the LSTM state across ``act`` calls within an episode and
-maps the policy's action to an env action exactly as in training (``ActionAdapter``). It computes
-F_t itself with the run's frozen backbone, so the features always match the training ones.
+``RLAgent(checkpoint)`` loads a ``train-rl`` run (its folder, or one of its ``.zip`` checkpoints) or
+a policy exported from one (``evl-bench export-rl``: ``policy.zip`` alone, float16, no optimizer).
+Without a checkpoint it takes ``$EVL_RL_CHECKPOINT``, else the policy shipped with the package
+(``evl_bench/rl/weights/rl-agent``); this is how the ``rl-agent`` entry point, constructed without
+arguments, finds one (``EVL_RL_CHECKPOINT=runs/rl/full-cpu-fast evl-bench run --agent rl-agent ...``).
+An exported policy carries the name its results are filed under (e.g. ``rl-full-20k``).
+The agent keeps the LSTM state across ``act`` calls within an episode and maps the policy's action
+to an env action exactly as in training (``ActionAdapter``). It computes F_t itself with the run's
+frozen backbone, so the features always match the training ones.
 """
 
 from __future__ import annotations
@@ -14,30 +18,94 @@ import os
 from pathlib import Path
 
 import numpy as np
-from sb3_contrib import RecurrentPPO
+from stable_baselines3.common.save_util import load_from_zip_file, save_to_zip_file
 
+from evl_bench.agents.base import valid_name
 from evl_bench.rl.features import FeatureExtractor
 from evl_bench.rl.policy import as_numpy_action
-from evl_bench.rl.train import LATEST, META_FILE, resolve
+from evl_bench.rl.train import BACKBONE_FILE, CURVES, LATEST, META_FILE, resolve
 from evl_bench.rl.variants import ActionAdapter, MovementPolicy, Variant
 
 CHECKPOINT_ENV = "EVL_RL_CHECKPOINT"
+POLICY_FILE = "policy.zip"  # an exported, policy-only checkpoint (``export_policy``)
+# The trained policy shipped with the package (exported from this project's training run), used when
+# no checkpoint is given and $EVL_RL_CHECKPOINT is unset.
+SHIPPED_AGENT = Path(__file__).parent / "weights" / "rl-agent"
 
 
 def locate_checkpoint(path: str | Path | None) -> tuple[Path, Path]:
     """(checkpoint .zip, run folder) for a run folder, a checkpoint file, or ``$EVL_RL_CHECKPOINT``."""
     if path is None:
-        path = os.environ.get(CHECKPOINT_ENV)
+        path = os.environ.get(CHECKPOINT_ENV) or (
+            SHIPPED_AGENT if (SHIPPED_AGENT / POLICY_FILE).is_file() else None
+        )
         if not path:
-            raise ValueError(f"no RL checkpoint given: pass checkpoint=... or set ${CHECKPOINT_ENV}")
+            raise ValueError(
+                f"no RL checkpoint given and none shipped: pass checkpoint=... or set ${CHECKPOINT_ENV}"
+            )
     path = Path(path)
-    zip_path = path / LATEST if path.is_dir() else path
+    zip_path = (
+        (path / POLICY_FILE if (path / POLICY_FILE).is_file() else path / LATEST) if path.is_dir() else path
+    )
     if not zip_path.is_file():
         raise FileNotFoundError(f"RL checkpoint {zip_path} not found")
     for run in (zip_path.parent, zip_path.parent.parent):
         if (run / META_FILE).is_file():
             return zip_path, run
     raise FileNotFoundError(f"no {META_FILE} next to {zip_path} or in its parent folder")
+
+
+def load_policy(zip_path: str | Path, device: str = "cpu"):
+    """The trained sb3 recurrent policy (network only, eval mode) of a training or exported checkpoint."""
+    data, params, _ = load_from_zip_file(zip_path, device=device)
+    if data is None or "policy" not in params:
+        raise ValueError(f"{zip_path} is not an sb3 checkpoint with a policy")
+    policy = data["policy_class"](
+        data["observation_space"], data["action_space"], lambda _: 0.0, **data["policy_kwargs"]
+    )
+    policy.load_state_dict({k: v.float() for k, v in params["policy"].items()})
+    policy.to(device)
+    policy.set_training_mode(False)
+    return policy
+
+
+def export_policy(
+    checkpoint: str | Path, out_dir: str | Path, half: bool = True, name: str | None = None
+) -> Path:
+    """Write a run's policy alone (no optimizer state; float16 by default, computed in float32 after
+    loading) with its metadata, backbone and learning curves: what ``RLAgent`` needs, small enough
+    to commit. Training cannot resume from it (no Adam state); it resumes from the run folder.
+
+    ``name`` is the agent name that results of this policy are filed under (default
+    ``rl-<variant>-<thousands of training steps>k``), so that two checkpoints never share a results
+    file."""
+    zip_path, run = locate_checkpoint(checkpoint)
+    data, params, _ = load_from_zip_file(zip_path, device="cpu")
+    if data is None or "policy" not in params:
+        raise ValueError(f"{zip_path} is not an sb3 checkpoint with a policy")
+    keep = {"policy_class", "observation_space", "action_space", "policy_kwargs", "num_timesteps", "seed"}
+    policy, halves = {}, {}  # the shared feature extractor's tensors stay shared (stored once)
+    for k, v in params["policy"].items():
+        if half and v.is_floating_point():
+            key = (v.data_ptr(), v.shape)
+            v = halves[key] if key in halves else halves.setdefault(key, v.half())
+        policy[k] = v
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    save_to_zip_file(
+        out / POLICY_FILE, data={k: v for k, v in data.items() if k in keep}, params={"policy": policy}
+    )
+    meta = json.loads((run / META_FILE).read_text())
+    steps = int(data.get("num_timesteps", 0))
+    meta["exported_from"] = {"checkpoint": zip_path.name, "num_timesteps": steps}
+    meta["name"] = name or f"rl-{meta['variant']['name'].replace('_', '-')}-{steps // 1000}k"
+    if not valid_name(meta["name"]):
+        raise ValueError(f"agent name {meta['name']!r}: use letters, digits, '.', '_' or '-'")
+    (out / META_FILE).write_text(json.dumps(meta, indent=2, sort_keys=True))
+    for name in (BACKBONE_FILE, CURVES):
+        if (run / name).is_file():
+            (out / name).write_bytes((run / name).read_bytes())
+    return out / POLICY_FILE
 
 
 class RLAgent:
@@ -57,9 +125,10 @@ class RLAgent:
         zip_path, run = locate_checkpoint(checkpoint)
         meta = json.loads((run / META_FILE).read_text())
         self.variant = Variant(**meta["variant"])
+        self.name = meta.get("name", RLAgent.name)  # an exported policy names its results
         self.deterministic = deterministic
-        self.model = RecurrentPPO.load(zip_path, device=device)
-        self.keys = tuple(self.model.observation_space.spaces)
+        self.policy = load_policy(zip_path, device=device)
+        self.keys = tuple(self.policy.observation_space.spaces)
         if movement_policy is None and self.variant.fixed_movement:
             ref = meta["config"].get("movement_policy")
             movement_policy = resolve(ref)() if ref else None
@@ -89,7 +158,7 @@ class RLAgent:
             if follow is not None:
                 self._last_env_action = follow
                 return follow
-        action, self._state = self.model.predict(
+        action, self._state = self.policy.predict(
             self.policy_observation(observation),
             state=self._state,
             episode_start=np.array([self._start]),

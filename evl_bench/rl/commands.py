@@ -35,6 +35,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--device")
     p.set_defaults(func=_train_rl)
 
+    e = subparsers.add_parser(
+        "export-rl", help="write a trained run's policy alone (float16, no optimizer state) for committing"
+    )
+    e.add_argument("checkpoint", help="train-rl run folder or one of its .zip checkpoints")
+    e.add_argument(
+        "--out", required=True, help="folder for policy.zip, rl_meta.json, backbone.pt, curves.csv"
+    )
+    e.add_argument("--full-precision", action="store_true", help="store float32 (default: float16)")
+    e.add_argument("--name", help="agent name its results are filed under (default rl-<variant>-<k steps>k)")
+    e.set_defaults(func=_export_rl)
+
     q = subparsers.add_parser(
         "pretrain-backbone",
         help="pre-train the default F_t backbone on train houses (defaults reproduce the shipped file)",
@@ -68,6 +79,13 @@ def _train_rl(args: argparse.Namespace) -> None:
     if changes["out_dir"] is None:
         changes["out_dir"] = f"runs/rl/{args.variant}-{args.scale}"
     print(json.dumps(train(make_config(args.scale, **changes), resume=args.resume), indent=2))
+
+
+def _export_rl(args: argparse.Namespace) -> None:
+    from evl_bench.rl.agent import export_policy
+
+    path = export_policy(args.checkpoint, args.out, half=not args.full_precision, name=args.name)
+    print(f"{path} ({path.stat().st_size / 1e6:.1f} MB)")
 
 
 def _pretrain_backbone(args: argparse.Namespace) -> None:

@@ -89,6 +89,13 @@ class TrainConfig:
 SCALES: dict[str, TrainConfig] = {
     "paper": TrainConfig(env_preset="paper", n_envs=4, n_steps=128),
     "cpu": TrainConfig(env_preset="cpu", total_timesteps=51_200, n_envs=2, n_steps=256, checkpoint_every=5),
+    # The route this project can afford on CPU cores (docs/rl-agent.md, "A cheaper reward model"):
+    # the cpu preset's network with refinements capped at 20 iterations and 16 reference views in
+    # training only, one env process (one core), an update every 512 steps, a checkpoint every update.
+    "cpu-fast": TrainConfig(
+        env_preset="rl-train", env_overrides={"n_reference": 16}, total_timesteps=51_200, n_envs=1, n_steps=512,
+        vec_env="dummy", checkpoint_every=1, out_dir="runs/rl/full-cpu-fast",
+    ),
     "tiny": TrainConfig(
         task_id="evl/TinyFixedSteps-v0", env_preset="tiny", max_steps=32, total_timesteps=256, n_envs=2, n_steps=32, minibatch_size=32,
         n_epochs=1, checkpoint_every=1, vec_env="dummy", out_dir="runs/rl/tiny", verbose=False,

@@ -1,0 +1,148 @@
+"""How much of what is scored did each agent label? A test of docs/baselines.md's ordering hypothesis.
+
+    PYTHONPATH=. python benchmarks/coverage.py [--agents frontier space-filler bounce] \
+        [--task evl/FixedSteps-v0] [--split test] [--episodes 0-11]
+
+Replays each agent's episodes exactly as the runner does (same agent process, seed and task), but
+with the segmentation network switched off: the baselines' actions depend only on P_t's unknown
+fraction, which comes from flow and propagation, never from the network, so their trajectories and
+#Ann/#Coll are those of the committed runs (checked against the results file when it has the
+episode). Per episode it measures, on 10 cm voxels of the house:
+- ``ref_labelled``: the fraction of the 32 reference views' pixels whose voxel appears in an
+  annotated view (ground truth) or in the labelled pixels of a collected view (P_t);
+- ``ref_seen``: the same for every view the agent saw, labelled or not;
+- ``floor_m2``: floor area (10 cm cells) seen, and ``path_m``: distance walked.
+It prints one JSON line per episode and the means per agent. Cost: rendering and flow only
+(~10-20 s an episode here).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+import evl_bench.env as evl
+from evl_bench.agents.isolation import AgentProcess
+from evl_bench.agents.plugins import resolve
+from evl_bench.env.actions import ANNOTATE, COLLECT
+from evl_bench.env.episode import Episode
+from evl_bench.runner.episode import episode_seed
+from evl_bench.runner.run import parse_episodes
+from evl_bench.taxonomy import UNKNOWN
+
+VOXEL_M = 0.1
+
+
+def points(frame, mask: np.ndarray | None = None) -> np.ndarray:
+    """World points (N, 3) of a frame's pixels with depth (optionally only those in ``mask``)."""
+    h, w = frame.depth.shape
+    v, u = np.mgrid[0:h, 0:w]
+    keep = frame.depth > 0 if mask is None else (frame.depth > 0) & mask
+    z = frame.depth[keep]
+    cam = np.linalg.inv(frame.K) @ np.stack([u[keep] + 0.5, v[keep] + 0.5, np.ones_like(z)]) * z
+    return (frame.cam_to_world[:3, :3] @ cam + frame.cam_to_world[:3, 3:4]).T
+
+
+def voxels(frame, mask: np.ndarray | None = None) -> set[tuple[int, int, int]]:
+    """The 10 cm voxels that a frame's pixels (optionally only ``mask``) show."""
+    return set(map(tuple, np.floor(points(frame, mask) / VOXEL_M).astype(np.int64).tolist()))
+
+
+def ref_fraction(refs: list, seen: set) -> float:
+    """Fraction of the reference views' pixels whose voxel is in ``seen``."""
+    hit = total = 0
+    for frame in refs:
+        vox = np.floor(points(frame) / VOXEL_M).astype(np.int64).tolist()
+        total += len(vox)
+        hit += sum(tuple(p) in seen for p in vox)
+    return hit / max(total, 1)
+
+
+def no_network() -> None:
+    """Switch the segmentation network off (benchmark-only patch): actions stay the same."""
+    Episode._refine = lambda self, image, labels: None
+    Episode._evaluate = lambda self: {"miou": 0.0, "acc": 0.0, "miou_top10": 0.0}
+    Episode.predict = lambda self, image: np.zeros(image.shape[:2], np.uint8)
+
+
+def replay(agent_name: str, task_id: str, split: str, episode: int) -> dict:
+    proc = AgentProcess(resolve(agent_name), step_timeout=120)
+    info_agent = proc.start()
+    env = evl.make(task_id, privileged=info_agent.privileged)
+    obs, info = env.reset(options={"split": split, "episode": episode})
+    proc.reset(obs, info, seed=episode_seed(task_id, split, episode))
+    ep = env.unwrapped.episode
+    refs = [ep.world.scene.render(p) for p in ep.reference_poses]
+    body = ep.bodies[0]
+    labelled = voxels(body.frame)  # the first view comes with its ground truth
+    seen = set(labelled)
+    floor: set[tuple[int, int]] = set()
+    path, done, n_ann, n_coll = 0.0, False, 0, 0
+    while not done:
+        action = proc.act(obs)
+        before = body.pose.xy
+        if action in (ANNOTATE, COLLECT):
+            mask = None if action == ANNOTATE else body.propagated != UNKNOWN
+            labelled |= voxels(body.frame, mask)
+            n_ann += action == ANNOTATE
+            n_coll += action == COLLECT
+        obs, _, term, trunc, _ = env.step(action)
+        done = term or trunc
+        path += float(np.hypot(*(np.asarray(body.pose.xy) - np.asarray(before))))
+        vox = voxels(body.frame)
+        seen |= vox
+        floor |= {(x, y) for x, y, z in vox if z <= 0}
+    proc.close()
+    env.close()
+    return {
+        "agent": agent_name,
+        "episode": episode,
+        "n_annotations": n_ann,
+        "n_collects": n_coll,
+        "ref_labelled": round(ref_fraction(refs, labelled), 4),
+        "ref_seen": round(ref_fraction(refs, seen), 4),
+        "floor_m2": round(len(floor) * VOXEL_M**2, 2),
+        "path_m": round(path, 2),
+    }
+
+
+def committed_counts(results: Path, task_id: str, agent: str, split: str) -> dict[int, tuple[int, int]]:
+    path = results / task_id.replace("/", "__") / agent / f"{split}.jsonl"
+    out = {}
+    if path.is_file():
+        for line in path.read_text().splitlines():
+            r = json.loads(line)
+            out[r["episode"]] = (r["n_annotations"], r["n_collects"])
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--agents", nargs="+", default=["frontier", "space-filler", "bounce"])
+    ap.add_argument("--task", default="evl/FixedSteps-v0")
+    ap.add_argument("--split", default="test")
+    ap.add_argument("--episodes", default="0-11")
+    ap.add_argument("--results", default="results")
+    args = ap.parse_args()
+    no_network()
+    means = {}
+    for agent in args.agents:
+        rows, counts = [], committed_counts(Path(args.results), args.task, agent, args.split)
+        for e in parse_episodes(args.episodes, evl.get_task(args.task).num_episodes(args.split)):
+            row = replay(agent, args.task, args.split, e)
+            if e in counts:
+                row["matches_committed_counts"] = counts[e] == (row["n_annotations"], row["n_collects"])
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+        keys = ("ref_labelled", "ref_seen", "floor_m2", "path_m", "n_annotations", "n_collects")
+        means[agent] = {k: round(float(np.mean([r[k] for r in rows])), 3) for k in keys}
+        means[agent]["episodes"] = len(rows)
+        means[agent]["all_match_committed"] = all(r.get("matches_committed_counts", True) for r in rows)
+    print(json.dumps({"means": means}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
