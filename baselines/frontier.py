@@ -213,7 +213,11 @@ class FrontierAgent(BaselineAgent):
                     break
                 self.target = tuple(int(v) for v in np.unravel_index(np.argmin(dist), dist.shape))
             field = grid.geodesic_from(grid.cell_to_world(self.target))
-            step = None if grid.field_at(field, pose.xy) <= self.reach_m else descend(grid, field, pose)
+            step = (
+                None
+                if grid.field_at(field, pose.xy) <= self.reach_m
+                else descend(grid, field, pose, lattice_yaw=self.start.yaw)
+            )
             if step is not None:
                 action = step
                 break

@@ -8,6 +8,14 @@ within ``tolerance_m`` of the best; this descends the distance field, i.e. follo
 path, while the camera looks where the agent goes. When no forward move makes progress it tries a strafe,
 and reports being stuck (None) when nothing does. Every executed move lowers the field by at least
 ``min_progress_m``, so the follower cannot cycle.
+
+Headings are computed on the 15-degree lattice through a fixed ``lattice_yaw`` (the start heading:
+every heading the agent can have is on it), as ``offset + n * 15 deg`` from the heading's index n,
+so one absolute heading gets a bit-identical yaw from every pose. Computing it as ``yaw + k * 15 deg``
+from the current yaw instead gives values ~1e-7 rad apart (float32 pose observations, repeated
+turning), and a move that grazes an obstacle cell can be blocked at one and free at the other: the
+follower then turned towards a heading, found it blocked there, turned back, and did so for the rest
+of the episode (frontier, test episode 11, before this was fixed).
 """
 
 from __future__ import annotations
@@ -19,6 +27,15 @@ from evl_bench.world.geometry import TURN_STEP_RAD, Pose2D
 from evl_bench.world.navigation import NavGrid, wrap_angle
 
 HEADINGS = tuple(range(-11, 13))  # rotation counts; +12 and -12 are the same heading
+N_HEADINGS = 24
+
+
+def lattice_headings(yaw: float, lattice_yaw: float) -> dict[int, float]:
+    """The yaw after k turns (k in HEADINGS) from ``yaw``, each computed from its heading's index on
+    the 15-degree lattice through ``lattice_yaw``: the same absolute heading gives the same float."""
+    offset = lattice_yaw % TURN_STEP_RAD
+    j = round((yaw - offset) / TURN_STEP_RAD)
+    return {k: wrap_angle(offset + ((j + k) % N_HEADINGS) * TURN_STEP_RAD) for k in HEADINGS}
 
 
 def descend(
@@ -27,12 +44,21 @@ def descend(
     pose: Pose2D,
     tolerance_m: float = 0.015,
     min_progress_m: float = 0.02,
+    lattice_yaw: float | None = None,
 ) -> int | None:
-    """Next movement action that descends ``field`` from ``pose``, or None when no move makes progress."""
+    """Next movement action that descends ``field`` from ``pose``, or None when no move makes progress.
+
+    ``lattice_yaw``: a heading the agent's headings are 15-degree multiples away from (its start
+    heading); None uses ``pose.yaw``, which is only safe when every call passes bit-identical yaws.
+    """
     here = grid.field_at(field, pose.xy)
+    if lattice_yaw is None:
+        yaws = {k: wrap_angle(pose.yaw + k * TURN_STEP_RAD) for k in HEADINGS}
+    else:
+        yaws = lattice_headings(pose.yaw, lattice_yaw)
     gains = {}
     for k in HEADINGS:
-        turned = Pose2D(pose.x, pose.y, wrap_angle(pose.yaw + k * TURN_STEP_RAD))
+        turned = Pose2D(pose.x, pose.y, yaws[k])
         moved, blocked = grid.step(turned, MOVE_FORWARD)
         gains[k] = -np.inf if blocked else here - grid.field_at(field, moved.xy)
     best = max(HEADINGS, key=lambda k: (gains[k], -abs(k)))
@@ -41,7 +67,7 @@ def descend(
             return MOVE_FORWARD
         return ROTATE_LEFT if best > 0 else ROTATE_RIGHT
     for action in (MOVE_LEFT, MOVE_RIGHT):
-        moved, blocked = grid.step(pose, action)
+        moved, blocked = grid.step(pose if lattice_yaw is None else Pose2D(pose.x, pose.y, yaws[0]), action)
         if not blocked and here - grid.field_at(field, moved.xy) >= min_progress_m:
             return action
     return None

@@ -104,6 +104,7 @@ class SpaceFillerAgent(BaselineAgent):
         plan = info["floor_plan"]
         radius = self.radius_m if self.radius_m is not None else float(info.get("reference_radius_m", 5.0))
         self.pose = as_pose(info["start_pose"])
+        self.start_yaw = self.pose.yaw
         self.grid = NavGrid(np.asarray(plan["free"], dtype=bool), float(plan["cell"]), plan["origin"])
         nodes = place_nodes(self.grid, self.pose.xy, radius, self.spacing_m)
         self.grid = NavGrid(self.grid.free, self.grid.cell, self.grid.origin, cache_size=len(nodes) + 1)
@@ -127,7 +128,7 @@ class SpaceFillerAgent(BaselineAgent):
             if self.grid.field_at(field, self.pose.xy) <= self.reach_m:
                 self.target += 1
                 continue
-            action = descend(self.grid, field, self.pose)
+            action = descend(self.grid, field, self.pose, lattice_yaw=self.start_yaw)
             if action is not None:
                 return action
             self.skipped.append(self.target)

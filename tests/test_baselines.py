@@ -337,6 +337,42 @@ def test_descend_walks_to_the_goal(world) -> None:
     assert grid.field_at(field, pose.xy) <= 0.25
 
 
+# A grid captured from the frontier agent's own map (test episode 11, 24 x 24 cells around it), where
+# MoveForward at one heading is blocked at yaw -2.321835994720459 (the float32 pose after turning) and
+# free at -2.321836180819625 (the same heading computed as "one turn left" from the neighbouring one).
+_GRAZE = (
+    "ffff80ffff80ffff80fffc007ff8007ff0007ff0007ff0007ff0007ff0007ff0007ff001fff807fffc0fffffbfffff"
+    "ffffffffffffffffffffffffffffffffffffffffffffffffff"
+)
+_GRAZE_XY, _START_YAW = (3.2046377658843994, 6.5901780128479), 0.2961578071117401
+
+
+def test_descend_never_turns_back_and_forth_on_a_grazing_move() -> None:
+    from baselines.pathing import lattice_headings
+
+    free = np.unpackbits(np.frombuffer(bytes.fromhex(_GRAZE), np.uint8)).reshape(24, 24).astype(bool)
+    grid = NavGrid(free, 0.05, np.array([2.5752374649047853, 5.972922515869141]))
+    a, b = -2.321835994720459, -2.5836355686187744  # the float32 poses the agent alternated between
+    b_left = -2.321836180819625  # "one turn left from b", as descend used to compute it
+    assert grid.step(Pose2D(*_GRAZE_XY, a), 0)[1] and not grid.step(Pose2D(*_GRAZE_XY, b_left), 0)[1]
+    # on the start's lattice, one absolute heading is one float, whichever pose it is computed from
+    assert lattice_headings(a, _START_YAW)[0] == lattice_headings(b, _START_YAW)[1]
+
+    def back_and_forth(lattice_yaw):
+        """Goals for which descend turns right at a (-> b) and then left at b (-> a)."""
+        out = []
+        for rc in zip(*np.nonzero(free), strict=True):
+            field = grid.geodesic_from(grid.cell_to_world(rc))
+            at_a = descend(grid, field, Pose2D(*_GRAZE_XY, a), lattice_yaw=lattice_yaw)
+            at_b = descend(grid, field, Pose2D(*_GRAZE_XY, b), lattice_yaw=lattice_yaw)
+            if (at_a, at_b) == (ROTATE_RIGHT, ROTATE_LEFT):
+                out.append(rc)
+        return out
+
+    assert back_and_forth(None)  # headings from the current yaw: the old endless turning
+    assert back_and_forth(_START_YAW) == []
+
+
 def test_frontier_episode_explores_within_radius(world) -> None:
     grid, solid = world
     env = FakeEnv(grid, solid, START, privileged=frozenset({"pose", "depth"}))

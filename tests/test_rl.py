@@ -168,11 +168,32 @@ def test_ppo_updates_run_checkpoint_and_resume(tmp_path):
     assert len(rows) == 256 // 32
     assert {"reward", "miou", "n_annotate", "n_collect", "r_exploration"} <= set(rows[0])
     assert all(0.0 <= float(r["miou"]) <= 1.0 for r in rows)
+    # an interruption after the last checkpoint: episodes logged past it are dropped and run again
+    with (run / "curves.csv").open("a") as f:
+        f.write(",".join(["999", "9", "8"] + ["0"] * (len(rows[0]) - 3)) + "\n")
     resumed = train(make_config("tiny", env_factory=FAKE, out_dir=str(run), total_timesteps=384), resume=True)
     assert resumed["timesteps"] == 384 and resumed["new_timesteps"] == 128
-    assert len(list(csv.DictReader((run / "curves.csv").open()))) == 384 // 32
+    after = list(csv.DictReader((run / "curves.csv").open()))
+    assert len(after) == 384 // 32 and [int(r["episode"]) for r in after] == list(range(12))
+    walls = [float(r["wall_s"]) for r in after]
+    assert walls == sorted(walls) and walls[8] > walls[7]  # cumulative across the resumed segment
     with pytest.raises(ValueError, match="variant"):
         train(make_config("tiny", env_factory=FAKE, out_dir=str(run), variant="no_phi_res"), resume=True)
+
+
+def test_training_report_summarises_and_plots(tmp_path):
+    from evl_bench.rl.report import plot, read_curves, summary
+
+    train(tiny(tmp_path))
+    df = read_curves(tmp_path / "run")
+    s = summary(df, window=3)
+    assert s["episodes"] == 8 and s["timesteps"] == 256
+    assert s["first"]["n_annotate"] == pytest.approx(df["n_annotate"].head(3).mean(), abs=1e-4)
+    assert s["last"]["miou"] == pytest.approx(df["miou"].tail(3).mean(), abs=1e-4)
+    png = plot(df, tmp_path / "curves.png", window=3)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(FileNotFoundError):
+        read_curves(tmp_path / "nothing")
 
 
 def run_agent(agent: RLAgent, episode: int, steps: int = 20) -> list[int]:

@@ -60,8 +60,9 @@ PRESETS: dict[str, PerceptionPreset] = {
     # Chosen by measurement on 2 CPU cores (docs/perception.md, benchmarks/perception.py):
     # same architecture family and stopping rule, 64x64 views, half the channels, cap 200.
     "cpu": PerceptionPreset(name="cpu", image_size=64, widths=(32, 64, 128), max_iters=200),
-    # A cheaper reward model for training the RL agent (docs/rl-agent.md): the cpu preset's network
-    # and stopping rule with the refinement capped at 20 iterations. Training only; never a task's.
+    # A cheaper reward model for training the RL agent: the cpu preset's network and stopping rule
+    # with the refinement capped at 20 iterations. Training only, never a task's; measured to give
+    # rewards uncorrelated with the cpu preset's (docs/rl-agent.md, "A cheaper reward model?").
     "rl-train": PerceptionPreset(name="rl-train", image_size=64, widths=(32, 64, 128), max_iters=20),
     # For tests only.
     "tiny": PerceptionPreset(name="tiny", image_size=32, widths=(8, 16, 32), max_iters=20),

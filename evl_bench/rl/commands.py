@@ -46,6 +46,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.add_argument("--name", help="agent name its results are filed under (default rl-<variant>-<k steps>k)")
     e.set_defaults(func=_export_rl)
 
+    c = subparsers.add_parser("rl-curves", help="learning curves of a train-rl run (summary + PNG)")
+    c.add_argument("run", help="train-rl run folder, exported policy folder, or curves.csv")
+    c.add_argument("--out", help="PNG to write (default: only the summary)")
+    c.add_argument("--window", type=int, default=10, help="episodes per moving average / summary window")
+    c.set_defaults(func=_rl_curves)
+
     q = subparsers.add_parser(
         "pretrain-backbone",
         help="pre-train the default F_t backbone on train houses (defaults reproduce the shipped file)",
@@ -86,6 +92,15 @@ def _export_rl(args: argparse.Namespace) -> None:
 
     path = export_policy(args.checkpoint, args.out, half=not args.full_precision, name=args.name)
     print(f"{path} ({path.stat().st_size / 1e6:.1f} MB)")
+
+
+def _rl_curves(args: argparse.Namespace) -> None:
+    from evl_bench.rl.report import plot, read_curves, summary
+
+    df = read_curves(args.run)
+    print(json.dumps(summary(df, args.window), indent=2))
+    if args.out:
+        print(plot(df, args.out, args.window))
 
 
 def _pretrain_backbone(args: argparse.Namespace) -> None:

@@ -89,9 +89,10 @@ class TrainConfig:
 SCALES: dict[str, TrainConfig] = {
     "paper": TrainConfig(env_preset="paper", n_envs=4, n_steps=128),
     "cpu": TrainConfig(env_preset="cpu", total_timesteps=51_200, n_envs=2, n_steps=256, checkpoint_every=5),
-    # The route this project can afford on CPU cores (docs/rl-agent.md, "A cheaper reward model"):
-    # the cpu preset's network with refinements capped at 20 iterations and 16 reference views in
-    # training only, one env process (one core), an update every 512 steps, a checkpoint every update.
+    # A cheaper reward model in training only (the cpu preset's network with refinements capped at 20
+    # iterations, 16 reference views; one env process, a checkpoint every update): 2.8x cheaper but
+    # measured unfaithful to the evaluation task's rewards (benchmarks/rl_reward_model.py,
+    # docs/rl-agent.md "A cheaper reward model?"), so not the project's training route.
     "cpu-fast": TrainConfig(
         env_preset="rl-train", env_overrides={"n_reference": 16}, total_timesteps=51_200, n_envs=1, n_steps=512,
         vec_env="dummy", checkpoint_every=1, out_dir="runs/rl/full-cpu-fast",
@@ -233,9 +234,9 @@ class CurveLogger(BaseCallback):
         "wall_s",
     )
 
-    def __init__(self, path: Path, start_time: float, episodes_before: int):
+    def __init__(self, path: Path, start_time: float, episodes_before: int, wall_before: float = 0.0):
         super().__init__()
-        self.path, self.t0, self.episode = path, start_time, episodes_before
+        self.path, self.t0, self.episode = path, start_time - wall_before, episodes_before
 
     def _on_step(self) -> bool:
         for info in self.locals["infos"]:
@@ -303,6 +304,36 @@ def count_episodes(path: Path) -> int:
         return max(sum(1 for _ in f) - 1, 0)
 
 
+def truncate_curves(path: Path, timesteps: int) -> int:
+    """Drop the curve rows logged after ``timesteps`` (episodes of a rollout that an interruption
+    lost before its update was checkpointed: resuming runs them again); returns the rows dropped."""
+    if not path.exists():
+        return 0
+    with path.open(newline="") as f:
+        reader = csv.DictReader(f)
+        fields, rows = reader.fieldnames or [], list(reader)
+    keep = [r for r in rows if int(r["timesteps"]) <= timesteps]
+    if len(keep) < len(rows):
+        tmp = path.with_suffix(".tmp")
+        with tmp.open("w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=fields)
+            writer.writeheader()
+            writer.writerows(keep)
+        tmp.replace(path)
+    return len(rows) - len(keep)
+
+
+def last_wall_s(path: Path) -> float:
+    """The cumulative training wall time at the last logged episode (0 for a new run): ``wall_s``
+    in curves.csv counts across resumed segments (the time between a segment's last logged episode
+    and its interruption is not counted)."""
+    if not path.exists():
+        return 0.0
+    with path.open() as f:
+        rows = list(csv.DictReader(f))
+    return float(rows[-1]["wall_s"]) if rows else 0.0
+
+
 def train(cfg: TrainConfig, resume: bool = False) -> dict[str, Any]:
     """Train (or resume) one agent; returns a summary (timesteps, wall time, env steps/s, paths)."""
     torch.set_num_threads(cfg.torch_threads)
@@ -323,13 +354,18 @@ def train(cfg: TrainConfig, resume: bool = False) -> dict[str, Any]:
         model = make_model(cfg, venv)
         write_meta(cfg, out)
     start_steps = model.num_timesteps
+    if truncate_curves(out / CURVES, start_steps):
+        print(
+            f"{out / CURVES}: dropped the episodes after step {start_steps} (not in the checkpoint)",
+            file=sys.stderr,
+        )
     remaining = cfg.total_timesteps - start_steps
     formats = [CSVOutputFormat(str(out / f"progress_{start_steps:09d}.csv"))]
     model.set_logger(Logger(str(out), formats + ([HumanOutputFormat(sys.stdout)] if cfg.verbose else [])))
     t0 = time.perf_counter()
     if remaining > 0:
         callbacks = [
-            CurveLogger(out / CURVES, t0, count_episodes(out / CURVES)),
+            CurveLogger(out / CURVES, t0, count_episodes(out / CURVES), last_wall_s(out / CURVES)),
             Checkpointer(out, cfg.checkpoint_every),
         ]
         model.learn(remaining, callback=callbacks, reset_num_timesteps=start_steps == 0)
