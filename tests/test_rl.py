@@ -255,6 +255,30 @@ def test_exported_policy_acts_as_the_training_checkpoint(tmp_path):
         load_policy(bogus)
 
 
+def test_training_continues_from_an_export_when_the_run_folder_is_lost(tmp_path):
+    from evl_bench.rl.agent import export_policy
+
+    train(tiny(tmp_path, total_timesteps=128))
+    export_policy(tmp_path / "run", tmp_path / "export", half=False)
+    cfg = make_config(
+        "tiny", env_factory=FAKE, out_dir=str(tmp_path / "new"), total_timesteps=192, device="cpu"
+    )
+    summary = train(cfg, resume=True, init_from=tmp_path / "export")
+    assert summary["timesteps"] == 192 and summary["new_timesteps"] == 64
+    rows = list(csv.DictReader((tmp_path / "new" / "curves.csv").open()))
+    assert len(rows) == 192 // 32 and int(rows[-1]["timesteps"]) == 192
+    from evl_bench.rl.agent import load_policy
+    from evl_bench.rl.train import init_from_export
+
+    model = make_model(cfg, make_vec_env(cfg))
+    init_from_export(model, tmp_path / "export", cfg, tmp_path / "new")
+    exported = load_policy(tmp_path / "export" / "policy.zip").state_dict()
+    assert all(torch.equal(v, exported[k]) for k, v in model.policy.state_dict().items())
+    with pytest.raises(ValueError, match="variant"):
+        bad = make_config("tiny", env_factory=FAKE, out_dir=str(tmp_path / "bad"), variant="no_phi_res")
+        train(bad, init_from=tmp_path / "export")
+
+
 def test_agent_keeps_lstm_state_within_an_episode(tmp_path):
     train(tiny(tmp_path, total_timesteps=64))
     agent = RLAgent(tmp_path / "run")

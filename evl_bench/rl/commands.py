@@ -19,6 +19,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--scale", default="cpu", choices=list(SCALES), help="compute preset (default: cpu)")
     p.add_argument("--out", dest="out_dir", help="run folder (checkpoints, curves.csv, rl_meta.json)")
     p.add_argument("--resume", action="store_true", help="continue from the run folder's latest checkpoint")
+    p.add_argument(
+        "--init-from", help="exported policy folder to start from when the run folder has no checkpoint"
+    )
     p.add_argument("--task", dest="task_id")
     p.add_argument("--env-factory", help="'module:function' with evl_bench.env.make's signature")
     p.add_argument("--env-preset")
@@ -84,7 +87,8 @@ def _train_rl(args: argparse.Namespace) -> None:
     changes = {k: getattr(args, k) for k in keys}
     if changes["out_dir"] is None:
         changes["out_dir"] = f"runs/rl/{args.variant}-{args.scale}"
-    print(json.dumps(train(make_config(args.scale, **changes), resume=args.resume), indent=2))
+    cfg = make_config(args.scale, **changes)
+    print(json.dumps(train(cfg, resume=args.resume, init_from=args.init_from), indent=2))
 
 
 def _export_rl(args: argparse.Namespace) -> None:

@@ -334,8 +334,26 @@ def last_wall_s(path: Path) -> float:
     return float(rows[-1]["wall_s"]) if rows else 0.0
 
 
-def train(cfg: TrainConfig, resume: bool = False) -> dict[str, Any]:
-    """Train (or resume) one agent; returns a summary (timesteps, wall time, env steps/s, paths)."""
+def init_from_export(model: RecurrentPPO, export_dir: Path, cfg: TrainConfig, out: Path) -> None:
+    """Start ``model`` from a policy exported by ``evl-bench export-rl`` (its weights, step count and
+    learning curves; Adam starts afresh, as the export has no optimizer state)."""
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    meta = json.loads((export_dir / META_FILE).read_text())
+    if meta["config"]["variant"] != cfg.variant:
+        raise ValueError(f"{export_dir} holds variant {meta['config']['variant']!r}, not {cfg.variant!r}")
+    data, params, _ = load_from_zip_file(export_dir / "policy.zip", device=cfg.device)
+    model.policy.load_state_dict({k: v.float() for k, v in params["policy"].items()})
+    model.num_timesteps = int(data["num_timesteps"])
+    if (export_dir / CURVES).is_file():
+        shutil.copyfile(export_dir / CURVES, out / CURVES)
+
+
+def train(cfg: TrainConfig, resume: bool = False, init_from: str | Path | None = None) -> dict[str, Any]:
+    """Train (or resume) one agent; returns a summary (timesteps, wall time, env steps/s, paths).
+
+    ``init_from``: an exported policy folder to start from when the run folder has no checkpoint
+    (a run whose folder was lost continues from its committed export, with a fresh Adam state)."""
     torch.set_num_threads(cfg.torch_threads)
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -353,6 +371,8 @@ def train(cfg: TrainConfig, resume: bool = False) -> dict[str, Any]:
             print(f"no checkpoint in {out}; starting afresh", file=sys.stderr)
         model = make_model(cfg, venv)
         write_meta(cfg, out)
+        if init_from is not None:
+            init_from_export(model, Path(init_from), cfg, out)
     start_steps = model.num_timesteps
     if truncate_curves(out / CURVES, start_steps):
         print(
