@@ -220,6 +220,24 @@ def test_saved_checkpoint_acts_deterministically(tmp_path, monkeypatch):
         RLAgent(tmp_path / "missing.zip")
 
 
+def test_checkpoint_lookup_order(tmp_path, monkeypatch):
+    import evl_bench.rl.agent as agent_module
+    from evl_bench.rl.agent import export_policy, locate_checkpoint
+
+    train(tiny(tmp_path, total_timesteps=64))
+    shipped = tmp_path / "shipped"
+    export_policy(tmp_path / "run", shipped)
+    monkeypatch.delenv("EVL_RL_CHECKPOINT", raising=False)
+    monkeypatch.setattr(agent_module, "SHIPPED_AGENT", tmp_path / "nothing-shipped")
+    with pytest.raises(ValueError, match="none shipped"):
+        locate_checkpoint(None)
+    monkeypatch.setattr(agent_module, "SHIPPED_AGENT", shipped)
+    assert locate_checkpoint(None) == (shipped / "policy.zip", shipped)  # the package's policy
+    monkeypatch.setenv("EVL_RL_CHECKPOINT", str(tmp_path / "run"))
+    assert locate_checkpoint(None) == (tmp_path / "run" / "latest.zip", tmp_path / "run")  # env wins
+    assert locate_checkpoint(shipped)[0] == shipped / "policy.zip"  # an argument wins over both
+
+
 def test_exported_policy_acts_as_the_training_checkpoint(tmp_path):
     from evl_bench.rl.agent import POLICY_FILE, export_policy, load_policy
 
