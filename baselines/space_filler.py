@@ -6,9 +6,11 @@ agent radius) and its start pose. At reset it
 1. places nodes: the start, plus for every 1 m x 1 m block of a lattice anchored at the start the free
    cell closest to the block's lattice point among the cells within geodesic ``radius_m`` of the start
    (a point on the floor that is reachable, as the paper's "sampling and reachability heuristic");
-2. orders them with fast-tsp over integer-centimetre geodesic distances as an open path that begins at
-   the start (a dummy node joined to the start at cost 0 and to every other node at the maximum cost
-   turns the solver's closed tour into a path with a free end);
+2. orders them as an approximately shortest open path from the start over integer-centimetre geodesic
+   distances: nearest neighbour from the start, then 2-opt and Or-opt moves until none shortens it
+   (:func:`open_tour`). Deterministic by construction: the same house and start give the same tour.
+   (fast-tsp, used before, finds tours 0-3.5 % shorter on the test episodes but is randomised without
+   a seed: 2 different tours in 5 calls on test episode 9, so the baseline was not reproducible.);
 3. follows the geodesic shortest paths between consecutive nodes with :func:`baselines.pathing.descend`.
 
 It tracks its pose by dead reckoning (start pose, its own movements, the collision flag), which is
@@ -18,10 +20,8 @@ the last node it keeps rotating left.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
-import fast_tsp
 import numpy as np
 
 from baselines.pathing import descend
@@ -29,7 +29,7 @@ from baselines.perception import ROTATE_LEFT, BaselineAgent, as_pose
 from evl_bench.world.geometry import MOVE_STEP_M
 from evl_bench.world.navigation import NavGrid, move_pose
 
-MAX_TSP_DISTANCE = 65535  # fast-tsp stores distances as uint16
+MAX_TSP_DISTANCE = 65535  # cap of the integer distances (cm)
 
 
 def place_nodes(grid: NavGrid, start_xy: np.ndarray, radius_m: float, spacing_m: float = 1.0) -> np.ndarray:
@@ -61,24 +61,72 @@ def geodesic_matrix_cm(grid: NavGrid, nodes: np.ndarray) -> np.ndarray:
     return np.minimum(np.rint(d * 100.0), MAX_TSP_DISTANCE).astype(np.int64)
 
 
+def nearest_neighbour_path(dist: np.ndarray) -> list[int]:
+    """Open path from node 0 that always goes to the nearest unvisited node (ties: lowest index)."""
+    n = len(dist)
+    path, left = [0], set(range(1, n))
+    while left:
+        here = path[-1]
+        nxt = min(left, key=lambda j: (dist[here, j], j))
+        path.append(nxt)
+        left.remove(nxt)
+    return path
+
+
+def path_length(dist: np.ndarray, path: list[int]) -> int:
+    """Length of an open path under ``dist``."""
+    return int(sum(dist[a, b] for a, b in zip(path, path[1:], strict=False)))
+
+
+def improve_open_path(dist: np.ndarray, path: list[int]) -> list[int]:
+    """Shorten an open path that must start at ``path[0]`` by 2-opt (reverse a stretch) and Or-opt
+    (move a stretch of 1-3 nodes elsewhere, either way round) moves, scanned in a fixed order and
+    applied when they shorten it (integer distances, so it ends), until none does."""
+    d = np.asarray(dist)
+    p = list(path)
+    n = len(p)
+    improved = True
+    while improved:
+        improved = False
+        for i in range(1, n - 1):  # 2-opt: reverse p[i..j]
+            for j in range(i + 1, n):
+                delta = d[p[i - 1], p[j]] - d[p[i - 1], p[i]]
+                if j + 1 < n:
+                    delta += d[p[i], p[j + 1]] - d[p[j], p[j + 1]]
+                if delta < 0:
+                    p[i : j + 1] = p[i : j + 1][::-1]
+                    improved = True
+        for k in (1, 2, 3):  # Or-opt: move p[i..i+k-1]
+            i = 1
+            while i + k <= n:
+                seg, rest = p[i : i + k], p[:i] + p[i + k :]
+                after = p[i + k] if i + k < n else None
+                saved = d[p[i - 1], seg[0]] + (
+                    d[seg[-1], after] - d[p[i - 1], after] if after is not None else 0
+                )
+                best = (0, -1, False)
+                for pos in range(1, len(rest) + 1):
+                    u, v = rest[pos - 1], rest[pos] if pos < len(rest) else None
+                    for flip in (False, True):
+                        first, last = (seg[-1], seg[0]) if flip else (seg[0], seg[-1])
+                        delta = d[u, first] + (d[last, v] - d[u, v] if v is not None else 0) - saved
+                        if delta < best[0]:
+                            best = (delta, pos, flip)
+                if best[1] >= 0:
+                    _, pos, flip = best
+                    p = rest[:pos] + (seg[::-1] if flip else seg) + rest[pos:]
+                    improved = True
+                i += 1
+    return p
+
+
 def open_tour(dist: np.ndarray) -> list[int]:
-    """Order of all nodes starting at node 0 that (approximately) minimises the open path length."""
+    """Order of all nodes starting at node 0 that approximately minimises the open path length
+    (deterministic: nearest neighbour, then 2-opt / Or-opt to a local optimum)."""
     n = len(dist)
     if n <= 2:
         return list(range(n))
-    full = np.full((n + 1, n + 1), MAX_TSP_DISTANCE, dtype=np.int64)
-    full[:n, :n] = dist
-    full[n, n] = 0
-    full[n, 0] = full[0, n] = 0
-    tour = fast_tsp.find_tour(
-        full.tolist(), duration_seconds=math.inf, stop_when_converged=True, max_threads=1
-    )
-    i = tour.index(n)
-    path = tour[i + 1 :] + tour[:i]
-    if path[-1] == 0:
-        path.reverse()
-    j = path.index(0)
-    return path[j:] + path[:j]
+    return improve_open_path(dist, nearest_neighbour_path(np.asarray(dist)))
 
 
 class SpaceFillerAgent(BaselineAgent):

@@ -422,6 +422,24 @@ def test_open_tour_starts_at_node_zero_and_is_shortest() -> None:
     assert open_tour(dist[:2, :2]) == [0, 1]
 
 
+def test_open_tour_is_deterministic_and_near_optimal() -> None:
+    import itertools
+
+    from baselines.space_filler import nearest_neighbour_path, path_length
+
+    ratios = []
+    for seed in range(12):
+        pts = np.random.default_rng(seed).uniform(0, 10, (8, 2))
+        dist = np.rint(np.linalg.norm(pts[:, None] - pts[None], axis=-1) * 100).astype(np.int64)
+        tour = open_tour(dist)
+        assert tour[0] == 0 and sorted(tour) == list(range(8))
+        assert open_tour(dist.copy()) == tour  # the same matrix, the same tour
+        assert path_length(dist, tour) <= path_length(dist, nearest_neighbour_path(dist))
+        best = min(path_length(dist, [0, *rest]) for rest in itertools.permutations(range(1, 8)))
+        ratios.append(path_length(dist, tour) / best)
+    assert max(ratios) < 1.1 and np.mean(ratios) < 1.02, ratios  # measured: see docs/baselines.md
+
+
 def test_tour_visits_every_reachable_node(world) -> None:
     grid = world[0]
     nodes = place_nodes(grid, START.xy, 4.5)  # > 20 nodes: the heuristic solver, not the exact one
