@@ -23,7 +23,7 @@ from stable_baselines3.common.save_util import load_from_zip_file, save_to_zip_f
 from evl_bench.agents.base import valid_name
 from evl_bench.rl.features import FeatureExtractor
 from evl_bench.rl.policy import as_numpy_action
-from evl_bench.rl.train import BACKBONE_FILE, CURVES, LATEST, META_FILE, resolve
+from evl_bench.rl.train import BACKBONE_FILE, CURVES, LATEST, META_FILE, resolve, truncate_curves
 from evl_bench.rl.variants import ActionAdapter, MovementPolicy, Variant
 
 CHECKPOINT_ENV = "EVL_RL_CHECKPOINT"
@@ -105,6 +105,7 @@ def export_policy(
     for name in (BACKBONE_FILE, CURVES):
         if (run / name).is_file():
             (out / name).write_bytes((run / name).read_bytes())
+    truncate_curves(out / CURVES, steps)  # only the episodes this policy was trained on
     return out / POLICY_FILE
 
 
