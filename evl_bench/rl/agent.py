@@ -4,7 +4,7 @@
 a policy exported from one (``evl-bench export-rl``: ``policy.zip`` alone, float16, no optimizer).
 Without a checkpoint it takes ``$EVL_RL_CHECKPOINT``, else the policy shipped with the package
 (``evl_bench/rl/weights/rl-agent``); this is how the ``rl-agent`` entry point, constructed without
-arguments, finds one (``EVL_RL_CHECKPOINT=runs/rl/full-cpu-fast evl-bench run --agent rl-agent ...``).
+arguments, finds one (``EVL_RL_CHECKPOINT=runs/rl/full-cpu evl-bench run --agent rl-agent ...``).
 An exported policy carries the name its results are filed under (e.g. ``rl-full-20k``).
 The agent keeps the LSTM state across ``act`` calls within an episode and maps the policy's action
 to an env action exactly as in training (``ActionAdapter``). It computes F_t itself with the run's
@@ -102,9 +102,9 @@ def export_policy(
     if not valid_name(meta["name"]):
         raise ValueError(f"agent name {meta['name']!r}: use letters, digits, '.', '_' or '-'")
     (out / META_FILE).write_text(json.dumps(meta, indent=2, sort_keys=True))
-    for name in (BACKBONE_FILE, CURVES):
-        if (run / name).is_file():
-            (out / name).write_bytes((run / name).read_bytes())
+    for file in (BACKBONE_FILE, CURVES):
+        if (run / file).is_file():
+            (out / file).write_bytes((run / file).read_bytes())
     truncate_curves(out / CURVES, steps)  # only the episodes this policy was trained on
     return out / POLICY_FILE
 
