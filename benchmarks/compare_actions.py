@@ -26,6 +26,7 @@ import baselines.pathing  # noqa: E402
 import baselines.space_filler  # noqa: E402
 import evl_bench.env as evl  # noqa: E402
 from evl_bench.agents.plugins import load_agent  # noqa: E402
+from evl_bench.env.actions import ANNOTATE, COLLECT  # noqa: E402
 from evl_bench.runner.episode import episode_seed  # noqa: E402
 from evl_bench.runner.run import parse_episodes  # noqa: E402
 
@@ -67,8 +68,8 @@ def main() -> None:
         diff = next((i for i, (x, y) in enumerate(zip(old, new, strict=True)) if x != y), None)
         print(json.dumps({
             "agent": args.agent, "episode": e, "equal": old == new, "first_difference": diff,
-            "old": {"n_ann": old.count(5), "n_coll": old.count(6), "sha": hashlib.sha1(bytes(old)).hexdigest()[:8]},
-            "new": {"n_ann": new.count(5), "n_coll": new.count(6), "sha": hashlib.sha1(bytes(new)).hexdigest()[:8]},
+            "old": {"n_ann": old.count(ANNOTATE), "n_coll": old.count(COLLECT), "sha": hashlib.sha1(bytes(old)).hexdigest()[:8]},
+            "new": {"n_ann": new.count(ANNOTATE), "n_coll": new.count(COLLECT), "sha": hashlib.sha1(bytes(new)).hexdigest()[:8]},
         }), flush=True)  # fmt: skip
 
 

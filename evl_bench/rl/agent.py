@@ -18,16 +18,24 @@ import os
 from pathlib import Path
 
 import numpy as np
-from stable_baselines3.common.save_util import load_from_zip_file, save_to_zip_file
+from stable_baselines3.common.save_util import save_to_zip_file
 
 from evl_bench.agents.base import valid_name
 from evl_bench.rl.features import FeatureExtractor
 from evl_bench.rl.policy import as_numpy_action
-from evl_bench.rl.train import BACKBONE_FILE, CURVES, LATEST, META_FILE, resolve, truncate_curves
+from evl_bench.rl.train import (
+    BACKBONE_FILE,
+    CURVES,
+    LATEST,
+    META_FILE,
+    POLICY_FILE,
+    read_policy_checkpoint,
+    resolve,
+    truncate_curves,
+)
 from evl_bench.rl.variants import ActionAdapter, MovementPolicy, Variant
 
 CHECKPOINT_ENV = "EVL_RL_CHECKPOINT"
-POLICY_FILE = "policy.zip"  # an exported, policy-only checkpoint (``export_policy``)
 # The trained policy shipped with the package (exported from this project's training run), used when
 # no checkpoint is given and $EVL_RL_CHECKPOINT is unset.
 SHIPPED_AGENT = Path(__file__).parent / "weights" / "rl-agent"
@@ -57,13 +65,11 @@ def locate_checkpoint(path: str | Path | None) -> tuple[Path, Path]:
 
 def load_policy(zip_path: str | Path, device: str = "cpu"):
     """The trained sb3 recurrent policy (network only, eval mode) of a training or exported checkpoint."""
-    data, params, _ = load_from_zip_file(zip_path, device=device)
-    if data is None or "policy" not in params:
-        raise ValueError(f"{zip_path} is not an sb3 checkpoint with a policy")
+    data, state = read_policy_checkpoint(zip_path, device=device)
     policy = data["policy_class"](
         data["observation_space"], data["action_space"], lambda _: 0.0, **data["policy_kwargs"]
     )
-    policy.load_state_dict({k: v.float() for k, v in params["policy"].items()})
+    policy.load_state_dict({k: v.float() for k, v in state.items()})
     policy.to(device)
     policy.set_training_mode(False)
     return policy
@@ -80,12 +86,10 @@ def export_policy(
     ``rl-<variant>-<thousands of training steps>k``), so that two checkpoints never share a results
     file."""
     zip_path, run = locate_checkpoint(checkpoint)
-    data, params, _ = load_from_zip_file(zip_path, device="cpu")
-    if data is None or "policy" not in params:
-        raise ValueError(f"{zip_path} is not an sb3 checkpoint with a policy")
+    data, state = read_policy_checkpoint(zip_path)
     keep = {"policy_class", "observation_space", "action_space", "policy_kwargs", "num_timesteps", "seed"}
     policy, halves = {}, {}  # the shared feature extractor's tensors stay shared (stored once)
-    for k, v in params["policy"].items():
+    for k, v in state.items():
         if half and v.is_floating_point():
             key = (v.data_ptr(), v.shape)
             v = halves[key] if key in halves else halves.setdefault(key, v.half())

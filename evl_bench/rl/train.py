@@ -44,6 +44,7 @@ META_FILE = "rl_meta.json"
 LATEST = "latest.zip"
 CURVES = "curves.csv"
 BACKBONE_FILE = "backbone.pt"
+POLICY_FILE = "policy.zip"  # an exported, policy-only checkpoint (``evl_bench.rl.agent.export_policy``)
 
 
 # 1. Hyper-parameters -----------------------------------------------------------------------------
@@ -334,16 +335,24 @@ def last_wall_s(path: Path) -> float:
     return float(rows[-1]["wall_s"]) if rows else 0.0
 
 
+def read_policy_checkpoint(zip_path: str | Path, device: str = "cpu") -> tuple[dict[str, Any], dict]:
+    """(sb3 data, policy state dict) of a training checkpoint or an exported policy."""
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    data, params, _ = load_from_zip_file(zip_path, device=device)
+    if data is None or "policy" not in params:
+        raise ValueError(f"{zip_path} is not an sb3 checkpoint with a policy")
+    return data, params["policy"]
+
+
 def init_from_export(model: RecurrentPPO, export_dir: Path, cfg: TrainConfig, out: Path) -> None:
     """Start ``model`` from a policy exported by ``evl-bench export-rl`` (its weights, step count and
     learning curves; Adam starts afresh, as the export has no optimizer state)."""
-    from stable_baselines3.common.save_util import load_from_zip_file
-
     meta = json.loads((export_dir / META_FILE).read_text())
     if meta["config"]["variant"] != cfg.variant:
         raise ValueError(f"{export_dir} holds variant {meta['config']['variant']!r}, not {cfg.variant!r}")
-    data, params, _ = load_from_zip_file(export_dir / "policy.zip", device=cfg.device)
-    model.policy.load_state_dict({k: v.float() for k, v in params["policy"].items()})
+    data, state = read_policy_checkpoint(export_dir / POLICY_FILE, device=cfg.device)
+    model.policy.load_state_dict({k: v.float() for k, v in state.items()})
     model.num_timesteps = int(data["num_timesteps"])
     if (export_dir / CURVES).is_file():
         shutil.copyfile(export_dir / CURVES, out / CURVES)
