@@ -30,6 +30,12 @@ PAPER = {  # method: (mIoU, Acc, #Ann or #Steps, #Coll)
 }  # fmt: skip
 
 
+def paper_method(agent: str) -> str:
+    """The paper's row for one of our agents: an exported RL policy (``rl-<variant>-<k>k``, see
+    ``evl-bench export-rl``) is the paper's RL agent; the baselines keep their names."""
+    return "rl-agent" if agent.startswith("rl-") else agent
+
+
 def mean(xs: list[float]) -> float:
     return sum(xs) / len(xs) if xs else float("nan")
 
@@ -60,15 +66,16 @@ def main() -> None:
             f"| Method | episodes | mIoU | mIoU@10 | Acc | {count} | #Coll | paper mIoU | paper Acc | paper {count} | paper #Coll |"
         )
         print("|---|---|---|---|---|---|---|---|---|---|---|")
-        for agent, pv in paper.items():
-            rs = ours.get(agent, [])
-            if rs:
-                m = [mean([r["metrics"][k] for r in rs]) for k in ("miou", "miou_top10", "acc")]
-                c = [mean([r[field] for r in rs]), mean([r["n_collects"] for r in rs])]
-                cells = f"{len(rs)} | {m[0]:.3f} | {m[1]:.3f} | {m[2]:.3f} | {c[0]:.1f} | {c[1]:.1f}"
-            else:
-                cells = "0 | - | - | - | - | -"
-            print(f"| {agent} | {cells} | {pv[0]:.3f} | {pv[1]:.3f} | {pv[2]} | {pv[3]} |")
+        for method, pv in paper.items():
+            for agent in [a for a in ours if paper_method(a) == method] or [method]:
+                rs = ours.get(agent, [])
+                if rs:
+                    m = [mean([r["metrics"][k] for r in rs]) for k in ("miou", "miou_top10", "acc")]
+                    c = [mean([r[field] for r in rs]), mean([r["n_collects"] for r in rs])]
+                    cells = f"{len(rs)} | {m[0]:.3f} | {m[1]:.3f} | {m[2]:.3f} | {c[0]:.1f} | {c[1]:.1f}"
+                else:
+                    cells = "0 | - | - | - | - | -"
+                print(f"| {agent} | {cells} | {pv[0]:.3f} | {pv[1]:.3f} | {pv[2]} | {pv[3]} |")
         ranked = sorted(ours, key=lambda a: -mean([r["metrics"]["miou"] for r in ours[a]]))
         print(f"\nOrder by mIoU, ours: {' > '.join(ranked) or '-'}; paper: {' > '.join(paper)}")
 
