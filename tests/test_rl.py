@@ -220,6 +220,38 @@ def test_saved_checkpoint_acts_deterministically(tmp_path, monkeypatch):
         RLAgent(tmp_path / "missing.zip")
 
 
+def test_sampled_agent_is_filed_apart_and_reproducible_per_seed(tmp_path):
+    from evl_bench.agents.base import agent_problems
+    from evl_bench.agents.isolation import seed_everything
+    from evl_bench.rl.agent import SampledRLAgent, export_policy
+    from evl_bench.rl.policy import as_numpy_action
+
+    train(tiny(tmp_path, total_timesteps=64))
+    export_policy(tmp_path / "run", tmp_path / "export")
+    agent = SampledRLAgent(tmp_path / "export")
+    assert not agent_problems(agent) and not agent.deterministic
+    assert agent.name == "rl-full-0k-sampled" and RLAgent(tmp_path / "export").name == "rl-full-0k"
+    assert RLAgent(tmp_path / "run", deterministic=False).name == "rl-agent-sampled"
+
+    def sampled(seed: int) -> list[int]:
+        seed_everything(seed)  # what the runner does before reset
+        return run_agent(agent, 3, steps=40)
+
+    first = sampled(7)
+    assert sampled(7) == first  # the same episode seed: the same actions
+    assert any(sampled(s) != first for s in (8, 9, 10))  # it does sample
+    # and it samples from the policy: the policy's own argmax is not what it plays every step
+    env = FakeEVLEnv(image_size=32, max_steps=8)
+    obs, _ = env.reset(options={"episode": 0})
+    argmax, _ = agent.policy.predict(agent.policy_observation(obs), deterministic=True)
+    seed_everything(0)
+    draws = {
+        int(as_numpy_action(agent.policy.predict(agent.policy_observation(obs), deterministic=False)[0]))
+        for _ in range(50)
+    }
+    assert len(draws) > 1 and int(as_numpy_action(argmax)) in draws
+
+
 def test_checkpoint_lookup_order(tmp_path, monkeypatch):
     import evl_bench.rl.agent as agent_module
     from evl_bench.rl.agent import export_policy, locate_checkpoint

@@ -36,6 +36,7 @@ from evl_bench.rl.train import (
 from evl_bench.rl.variants import ActionAdapter, MovementPolicy, Variant
 
 CHECKPOINT_ENV = "EVL_RL_CHECKPOINT"
+SAMPLED_SUFFIX = "-sampled"
 # The trained policy shipped with the package (exported from this project's training run), used when
 # no checkpoint is given and $EVL_RL_CHECKPOINT is unset.
 SHIPPED_AGENT = Path(__file__).parent / "weights" / "rl-agent"
@@ -131,6 +132,8 @@ class RLAgent:
         meta = json.loads((run / META_FILE).read_text())
         self.variant = Variant(**meta["variant"])
         self.name = meta.get("name", RLAgent.name)  # an exported policy names its results
+        if not deterministic:  # sampled actions are another agent: their results are filed apart
+            self.name += SAMPLED_SUFFIX
         self.deterministic = deterministic
         self.policy = load_policy(zip_path, device=device)
         self.keys = tuple(self.policy.observation_space.spaces)
@@ -172,3 +175,25 @@ class RLAgent:
         self._start = False
         self._last_env_action = self.adapter.env_action(as_numpy_action(action), observation)
         return self._last_env_action
+
+
+class SampledRLAgent(RLAgent):
+    """The RL agent sampling its actions from the policy's distribution, as during training
+    (``rl-agent-sampled``; results filed as ``<name>-sampled``).
+
+    A policy that perceives on a few percent of its steps (a sampled Annotate probability of ~0.03
+    per step) never Annotates under argmax, so the deterministic agent is a different, degenerate
+    one. Sampling uses ``torch``'s global generator, which the runner seeds with the episode's seed
+    before ``reset``: the same episode gives the same actions.
+    """
+
+    name = "rl-agent-sampled"
+    deterministic = False
+
+    def __init__(
+        self,
+        checkpoint: str | Path | None = None,
+        device: str = "cpu",
+        movement_policy: MovementPolicy | None = None,
+    ):
+        super().__init__(checkpoint, device=device, deterministic=False, movement_policy=movement_policy)
