@@ -442,7 +442,7 @@ def test_open_tour_is_deterministic_and_near_optimal() -> None:
 
 def test_tour_visits_every_reachable_node(world) -> None:
     grid = world[0]
-    nodes = place_nodes(grid, START.xy, 4.5)  # > 20 nodes: the heuristic solver, not the exact one
+    nodes = place_nodes(grid, START.xy, 4.5)  # > 20 nodes, too many to check against brute force
     assert len(nodes) > 21
     order = open_tour(geodesic_matrix_cm(grid, nodes))
     assert order[0] == 0 and sorted(order) == list(range(len(nodes)))

@@ -243,12 +243,10 @@ def test_sampled_agent_is_filed_apart_and_reproducible_per_seed(tmp_path):
     # and it samples from the policy: the policy's own argmax is not what it plays every step
     env = FakeEVLEnv(image_size=32, max_steps=8)
     obs, _ = env.reset(options={"episode": 0})
-    argmax, _ = agent.policy.predict(agent.policy_observation(obs), deterministic=True)
+    batch = agent.policy_observation(obs)  # F_t once, not per draw
+    argmax, _ = agent.policy.predict(batch, deterministic=True)
     seed_everything(0)
-    draws = {
-        int(as_numpy_action(agent.policy.predict(agent.policy_observation(obs), deterministic=False)[0]))
-        for _ in range(50)
-    }
+    draws = {int(as_numpy_action(agent.policy.predict(batch, deterministic=False)[0])) for _ in range(50)}
     assert len(draws) > 1 and int(as_numpy_action(argmax)) in draws
 
 
