@@ -45,11 +45,22 @@ def main() -> None:
     p.add_argument("--results", default="results")
     p.add_argument("--split", default="test")
     p.add_argument("--all", action="store_true", help="every finished episode, not only the common ones")
+    p.add_argument(
+        "--exclude",
+        default="",
+        help="comma-separated agents left out (and out of the common episodes), e.g. an RL row",
+    )
     args = p.parse_args()
+    excluded = {a for a in args.exclude.split(",") if a}
     records, _ = load_results(args.results, task_hash=registry_task_hash)
     for task_id, paper in PAPER.items():
         recs = [
-            r for r in records if r["task_id"] == task_id and r["split"] == args.split and r["status"] == "ok"
+            r
+            for r in records
+            if r["task_id"] == task_id
+            and r["split"] == args.split
+            and r["status"] == "ok"
+            and r["agent"] not in excluded
         ]
         count = "#Ann" if "Steps" in task_id else "#Steps"
         field = "n_annotations" if "Steps" in task_id else "n_steps"
