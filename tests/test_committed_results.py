@@ -20,3 +20,18 @@ def test_committed_leaderboard_matches_the_result_files():
         command="evl-bench leaderboard --results results",
     )
     assert up_to_date, "results/LEADERBOARD.md is stale: run `evl-bench leaderboard --results results`"
+
+
+def test_shipped_rl_policy_is_a_committed_evaluated_export(monkeypatch):
+    """The package's default ``rl-agent`` policy is, byte for byte, one of the committed training exports
+    (results/rl-training/<name>), and that export has committed results, so what a user gets without a
+    checkpoint is the policy whose leaderboard rows they can read and reproduce."""
+    from evl_bench.rl.agent import SHIPPED_AGENT, RLAgent, locate_checkpoint
+
+    monkeypatch.delenv("EVL_RL_CHECKPOINT", raising=False)
+    assert locate_checkpoint(None) == (SHIPPED_AGENT / "policy.zip", SHIPPED_AGENT)
+    name = RLAgent().name
+    export = RESULTS / "rl-training" / name
+    for f in ("policy.zip", "rl_meta.json", "backbone.pt", "curves.csv"):
+        assert (SHIPPED_AGENT / f).read_bytes() == (export / f).read_bytes(), f"{f} differs from {export}"
+    assert list(RESULTS.glob(f"*/{name}-sampled/*.jsonl")), f"no committed results for {name}-sampled"
