@@ -1,6 +1,6 @@
 """Side-by-side table of our baselines' results and the paper's Tables 1 and 2 (test split).
 
-    .venv/bin/python benchmarks/compare_paper.py [--results results] [--split test]
+    .venv/bin/python benchmarks/compare_paper.py [--results results] [--split test] [--agents a,b,...]
 
 Ours: means over the committed result files, restricted to the episodes that every agent with results
 has finished (so the rows compare like with like while a split is unfinished; ``--all`` drops that). Paper: Nilsson et al. (AAAI 2021), Tables 1 and 2,
@@ -46,13 +46,22 @@ def main() -> None:
     p.add_argument("--split", default="test")
     p.add_argument("--all", action="store_true", help="every finished episode, not only the common ones")
     p.add_argument(
+        "--agents",
+        default="",
+        help="comma-separated agents to show (the others are left out, also of the common episodes); default all",
+    )
+    p.add_argument(
         "--exclude",
         default="",
         help="comma-separated agents left out (and out of the common episodes), e.g. an RL row",
     )
     args = p.parse_args()
     excluded = {a for a in args.exclude.split(",") if a}
+    selected = {a for a in args.agents.split(",") if a}
     records, _ = load_results(args.results, task_hash=registry_task_hash)
+    unknown = (selected | excluded) - {r["agent"] for r in records}
+    if unknown:
+        p.error(f"no results for agent(s) {', '.join(sorted(unknown))} in {args.results}")
     for task_id, paper in PAPER.items():
         recs = [
             r
@@ -61,6 +70,7 @@ def main() -> None:
             and r["split"] == args.split
             and r["status"] == "ok"
             and r["agent"] not in excluded
+            and (not selected or r["agent"] in selected)
         ]
         count = "#Ann" if "Steps" in task_id else "#Steps"
         field = "n_annotations" if "Steps" in task_id else "n_steps"
