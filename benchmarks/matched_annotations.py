@@ -26,11 +26,11 @@ from evl_bench.scoring.tables import ann_curve, by_agent
 
 def value_at_annotations(record: dict, k: int) -> tuple[float, float]:
     """(mIoU, step) of ``record``'s last curve point with at most ``k`` annotations."""
-    pts = sorted(record["curve"], key=lambda p: p["step"])
     xs, ys = ann_curve(record)
-    miou = float(step_values(xs, ys, np.array([k]), fill=float("nan"))[0])
-    step = max((p["step"] for p in pts if p["n_ann"] <= k), default=float("nan"))
-    return miou, float(step)
+    _, steps = ann_curve(record, y="step")
+    grid = np.array([k])
+    nan = float("nan")
+    return float(step_values(xs, ys, grid, fill=nan)[0]), float(step_values(xs, steps, grid, fill=nan)[0])
 
 
 def main() -> None:
