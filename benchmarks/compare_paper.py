@@ -1,6 +1,10 @@
-"""Side-by-side table of our baselines' results and the paper's Tables 1 and 2 (test split).
+"""Side-by-side table of our baselines' results and the paper's Tables 1 and 2 (and 4/5 on val).
 
     .venv/bin/python benchmarks/compare_paper.py [--results results] [--split test] [--agents a,b,...]
+
+With ``--split val`` a third part sets the perception strategies of the space filler and bounce
+(threshold, random perception) beside the paper's Tables 4 and 5 (val, 256 steps), with the paired
+difference random minus threshold.
 
 Ours: means over the committed result files, restricted to the episodes that every agent with results
 has finished (so the rows compare like with like while a split is unfinished; ``--all`` drops that). Paper: Nilsson et al. (AAAI 2021), Tables 1 and 2,
@@ -11,9 +15,11 @@ Matterport3D test scenes. Orderings are printed for both, since magnitudes are n
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 from evl_bench.scoring.commands import registry_task_hash
 from evl_bench.scoring.leaderboard import load_results
+from evl_bench.scoring.stats import paired_difference
 from evl_bench.scoring.tables import by_agent
 
 PAPER = {  # method: (mIoU, Acc, #Ann or #Steps, #Coll)
@@ -28,6 +34,71 @@ PAPER = {  # method: (mIoU, Acc, #Ann or #Steps, #Coll)
         "rotate": (0.303, 0.668, 752, 96), "random": (0.242, 0.595, 910, 64),
     },
 }  # fmt: skip
+
+# Tables 4 (space filler) and 5 (bounce), Matterport3D val, 256 steps: strategy -> (mIoU, Acc, #Ann, #Coll)
+PAPER_PERCEPTION = {
+    "space-filler": {"threshold": (0.472, 0.770, 20.8, 19.9), "learnt": (0.454, 0.755, 22.8, 37.4),
+                     "random": (0.446, 0.747, 24.2, 24.4)},
+    "bounce": {"threshold": (0.388, 0.706, 27.4, 24.5), "learnt": (0.375, 0.699, 14.6, 98.8),
+               "random": (0.379, 0.698, 25.9, 24.6)},
+}  # fmt: skip
+PERCEPTION_TASK = "evl/FixedSteps-v0"
+
+
+def strategy_agent(base: str, strategy: str) -> str | None:
+    """Our agent for a movement policy with a perception strategy (``baselines.perception``
+    names them); None for learnt perception, an RL export that has not been trained here."""
+    return {"threshold": base, "random": f"{base}-random-perception"}.get(strategy)
+
+
+def perception_rows(
+    records: list[dict[str, Any]], base: str, common_only: bool = True
+) -> tuple[list[tuple[str, str, list[dict[str, Any]]]], Any]:
+    """(strategy, agent, records) for ``base``'s perception strategies in the paper's order, over
+    the episodes that all of them with results finished (``common_only``), and the paired mIoU
+    difference random minus threshold (None unless both have results)."""
+    ours = by_agent([r for r in records if r["task_id"] == PERCEPTION_TASK and r["status"] == "ok"])
+    rows = []
+    for strategy in PAPER_PERCEPTION[base]:
+        agent = strategy_agent(base, strategy)
+        rows.append((strategy, agent or "-", list(ours.get(agent, [])) if agent else []))
+    with_results = [rs for _, _, rs in rows if rs]
+    if common_only and with_results:
+        common = set.intersection(*({r["episode"] for r in rs} for rs in with_results))
+        rows = [(s, a, [r for r in rs if r["episode"] in common]) for s, a, rs in rows]
+    by_strategy = {s: {r["episode"]: r["metrics"]["miou"] for r in rs} for s, _, rs in rows}
+    diff = None
+    if by_strategy["threshold"] and by_strategy["random"]:
+        diff = paired_difference(by_strategy["random"], by_strategy["threshold"])
+    return rows, diff
+
+
+def print_perception(records: list[dict[str, Any]], split: str, common_only: bool) -> None:
+    for table, base in ((4, "space-filler"), (5, "bounce")):
+        rows, diff = perception_rows(records, base, common_only)
+        print(
+            f"\n### {base}: perception strategies, {PERCEPTION_TASK} ({split}) vs the paper's Table {table}\n"
+        )
+        print(
+            "| Strategy | agent | episodes | mIoU | Acc | #Ann | #Coll | paper mIoU | paper Acc | paper #Ann | paper #Coll |"
+        )
+        print("|---|---|---|---|---|---|---|---|---|---|---|")
+        for strategy, agent, rs in rows:
+            pv = PAPER_PERCEPTION[base][strategy]
+            if rs:
+                m = [mean([r["metrics"][k] for r in rs]) for k in ("miou", "acc")]
+                c = [mean([r[k] for r in rs]) for k in ("n_annotations", "n_collects")]
+                cells = f"{len(rs)} | {m[0]:.3f} | {m[1]:.3f} | {c[0]:.1f} | {c[1]:.1f}"
+            else:
+                cells = "0 | - | - | - | -"
+            print(f"| {strategy} | {agent} | {cells} | {pv[0]:.3f} | {pv[1]:.3f} | {pv[2]} | {pv[3]} |")
+        if diff is not None:
+            d = diff.diff
+            print(
+                f"\nrandom minus threshold, mIoU, paired over {diff.n_pairs} episodes: "
+                f"{d.value:+.3f} [{d.lo:+.3f}, {d.hi:+.3f}] (95 % bootstrap); paper {PAPER_PERCEPTION[base]['random'][0] - PAPER_PERCEPTION[base]['threshold'][0]:+.3f}"
+            )
+        print("Learnt perception is an RL export (variant learnt_perception) that is not trained here.")
 
 
 def paper_method(agent: str) -> str:
@@ -99,6 +170,8 @@ def main() -> None:
                 print(f"| {agent} | {cells} | {pv[0]:.3f} | {pv[1]:.3f} | {pv[2]} | {pv[3]} |")
         ranked = sorted(ours, key=lambda a: -mean([r["metrics"]["miou"] for r in ours[a]]))
         print(f"\nOrder by mIoU, ours: {' > '.join(ranked) or '-'}; paper: {' > '.join(paper)}")
+    if args.split == "val":
+        print_perception([r for r in records if r["split"] == "val"], args.split, not args.all)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,45 @@
+"""benchmarks/compare_paper.py: the perception-strategy rows set beside the paper's Tables 4 and 5."""
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+_SPEC = importlib.util.spec_from_file_location(
+    "bench_compare", Path(__file__).parents[1] / "benchmarks" / "compare_paper.py"
+)
+bench = importlib.util.module_from_spec(_SPEC)
+_SPEC.loader.exec_module(bench)
+
+
+def rec(agent, episode, miou, task="evl/FixedSteps-v0", status="ok"):
+    return {
+        "agent": agent, "episode": episode, "task_id": task, "status": status,
+        "metrics": {"miou": miou, "acc": 0.5}, "n_annotations": 20, "n_collects": 10,
+    }  # fmt: skip
+
+
+RECORDS = [
+    rec("bounce", 0, 0.30), rec("bounce", 1, 0.40), rec("bounce", 2, 0.90),
+    rec("bounce-random-perception", 0, 0.20), rec("bounce-random-perception", 1, 0.50),
+    rec("bounce-random-perception", 2, 0.0, status="failed"),
+    rec("bounce-random-perception", 3, 0.0, task="evl/FixedBudget-v0"),
+    rec("space-filler", 0, 0.60),
+]  # fmt: skip
+
+
+def test_rows_follow_the_papers_order_over_the_common_episodes():
+    rows, diff = bench.perception_rows(RECORDS, "bounce")
+    assert [(s, a) for s, a, _ in rows] == [
+        ("threshold", "bounce"), ("learnt", "-"), ("random", "bounce-random-perception"),
+    ]  # fmt: skip
+    # episode 2 failed for random perception and 3 is another protocol: only 0 and 1 are common
+    assert [[r["episode"] for r in rs] for _, _, rs in rows] == [[0, 1], [], [0, 1]]
+    assert diff.n_pairs == 2 and diff.diff.value == pytest.approx(0.0)  # (-0.1 + 0.1) / 2
+
+
+def test_all_episodes_when_not_restricted_and_no_difference_without_both_strategies():
+    rows, _ = bench.perception_rows(RECORDS, "bounce", common_only=False)
+    assert [len(rs) for _, _, rs in rows] == [3, 0, 2]
+    rows, diff = bench.perception_rows(RECORDS, "space-filler")
+    assert [len(rs) for _, _, rs in rows] == [1, 0, 0] and diff is None
