@@ -4,7 +4,7 @@
 
 With ``--split val`` a third part sets the perception strategies of the space filler and bounce
 (threshold, random perception) beside the paper's Tables 4 and 5 (val, 256 steps), with the paired
-difference random minus threshold.
+difference random minus threshold; ``--agents`` and ``--exclude`` do not apply to it.
 
 Ours: means over the committed result files, restricted to the episodes that every agent with results
 has finished (so the rows compare like with like while a split is unfinished; ``--all`` drops that). Paper: Nilsson et al. (AAAI 2021), Tables 1 and 2,
@@ -19,7 +19,7 @@ from typing import Any
 
 from evl_bench.scoring.commands import registry_task_hash
 from evl_bench.scoring.leaderboard import load_results
-from evl_bench.scoring.stats import paired_difference
+from evl_bench.scoring.stats import PairedDifference, paired_difference
 from evl_bench.scoring.tables import by_agent
 
 PAPER = {  # method: (mIoU, Acc, #Ann or #Steps, #Coll)
@@ -53,7 +53,7 @@ def strategy_agent(base: str, strategy: str) -> str | None:
 
 def perception_rows(
     records: list[dict[str, Any]], base: str, common_only: bool = True
-) -> tuple[list[tuple[str, str, list[dict[str, Any]]]], Any]:
+) -> tuple[list[tuple[str, str, list[dict[str, Any]]]], PairedDifference | None]:
     """(strategy, agent, records) for ``base``'s perception strategies in the paper's order, over
     the episodes that all of them with results finished (``common_only``), and the paired mIoU
     difference random minus threshold (None unless both have results)."""
@@ -67,7 +67,7 @@ def perception_rows(
         common = set.intersection(*({r["episode"] for r in rs} for rs in with_results))
         rows = [(s, a, [r for r in rs if r["episode"] in common]) for s, a, rs in rows]
     by_strategy = {s: {r["episode"]: r["metrics"]["miou"] for r in rs} for s, _, rs in rows}
-    diff = None
+    diff: PairedDifference | None = None
     if by_strategy["threshold"] and by_strategy["random"]:
         diff = paired_difference(by_strategy["random"], by_strategy["threshold"])
     return rows, diff
