@@ -305,6 +305,19 @@ def test_score_command_prints_tables_and_paired_differences(tmp_path, capsys):
     assert "no results for task evl/Nope-v0" in capsys.readouterr().err
 
 
+def test_score_command_keeps_only_the_episodes_asked_for(tmp_path, capsys):
+    root = tmp_path / "results"
+    write_results(root, table_records())
+    base = ["score", "--results", str(root), "--task", FS, "--split", "val", "--n-boot", "10"]
+    assert cli(base + ["--episodes", "1", "--reference", "b"]) == 0
+    out = capsys.readouterr().out
+    assert "0.400 [0.400, 0.400]" in out and "0.300 [0.200, 0.400]" not in out  # a: episode 1 only
+    assert cli(base + ["--episodes", "5-1"]) == 2
+    assert "bad episode range '5-1'" in capsys.readouterr().err
+    assert cli(base + ["--episodes", "7"]) == 2  # nothing left to score
+    assert "no results for task" in capsys.readouterr().err
+
+
 # ---- bundles ---------------------------------------------------------------------------------
 
 

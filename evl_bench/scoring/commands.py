@@ -53,9 +53,24 @@ def cmd_leaderboard(args: argparse.Namespace, task_hash: Callable[[str], str] | 
     return 0
 
 
+def _episode_filter(text: str | None) -> set[int] | None:
+    """The episodes ``--episodes`` keeps (``"0-11,20"``), None for all."""
+    if text is None:
+        return None
+    from evl_bench.runner.run import RunError, parse_episodes  # only when asked: it loads the runner
+
+    try:
+        return set(parse_episodes(text, sys.maxsize))
+    except RunError as e:
+        raise ValueError(str(e)) from None
+
+
 def cmd_score(args: argparse.Namespace, task_hash: Callable[[str], str] | None = None) -> int:
     try:
         records, _ = load_results(args.results, args.bundle, task_hash)
+        keep = _episode_filter(args.episodes)
+        if keep is not None:
+            records = [r for r in records if r["episode"] in keep]
         chosen = {
             k: v
             for k, v in sections(records).items()
@@ -132,6 +147,11 @@ def register(
     p.add_argument("--task", help="task id, e.g. evl/FixedSteps-v0 (default: all)")
     p.add_argument("--split", help="val or test (default: all)")
     p.add_argument("--reference", metavar="AGENT", help="also print paired differences against this agent")
+    p.add_argument(
+        "--episodes",
+        metavar="LIST",
+        help="only these episode indices, e.g. 0-11 (to reproduce a comparison while a split is unfinished)",
+    )
     p.set_defaults(func=lambda a: cmd_score(a, task_hash))
 
     p = subparsers.add_parser("bundle", help="package one agent's results for submission")
