@@ -315,7 +315,7 @@ def test_score_command_keeps_only_the_episodes_asked_for(tmp_path, capsys):
     assert cli(base + ["--episodes", "5-1"]) == 2
     assert "bad episode range '5-1'" in capsys.readouterr().err
     assert cli(base + ["--episodes", "7"]) == 2  # nothing left to score
-    assert "no results for task" in capsys.readouterr().err
+    assert "split val under" in (err := capsys.readouterr().err) and "among episodes 7" in err
 
 
 # ---- bundles ---------------------------------------------------------------------------------

@@ -78,7 +78,8 @@ def cmd_score(args: argparse.Namespace, task_hash: Callable[[str], str] | None =
         }
         if not chosen:
             print(
-                f"error: no results for task {args.task or '*'} split {args.split or '*'} under {args.results}",
+                f"error: no results for task {args.task or '*'} split {args.split or '*'} under {args.results}"
+                + (f" among episodes {args.episodes}" if args.episodes else ""),
                 file=sys.stderr,
             )
             return 2
