@@ -62,10 +62,9 @@ def perception_rows(
     for strategy in PAPER_PERCEPTION[base]:
         agent = strategy_agent(base, strategy)
         rows.append((strategy, agent or "-", list(ours.get(agent, [])) if agent else []))
-    with_results = [rs for _, _, rs in rows if rs]
-    if common_only and with_results:
-        common = set.intersection(*({r["episode"] for r in rs} for rs in with_results))
-        rows = [(s, a, [r for r in rs if r["episode"] in common]) for s, a, rs in rows]
+    if common_only:
+        restricted, _ = on_common_episodes([rs for _, _, rs in rows])
+        rows = [(s, a, rs) for (s, a, _), rs in zip(rows, restricted, strict=True)]
     by_strategy = {s: {r["episode"]: r["metrics"]["miou"] for r in rs} for s, _, rs in rows}
     diff: PairedDifference | None = None
     if by_strategy["threshold"] and by_strategy["random"]:
@@ -85,12 +84,7 @@ def print_perception(records: list[dict[str, Any]], split: str, common_only: boo
         print("|---|---|---|---|---|---|---|---|---|---|---|")
         for strategy, agent, rs in rows:
             pv = PAPER_PERCEPTION[base][strategy]
-            if rs:
-                m = [mean([r["metrics"][k] for r in rs]) for k in ("miou", "acc")]
-                c = [mean([r[k] for r in rs]) for k in ("n_annotations", "n_collects")]
-                cells = f"{len(rs)} | {m[0]:.3f} | {m[1]:.3f} | {c[0]:.1f} | {c[1]:.1f}"
-            else:
-                cells = "0 | - | - | - | -"
+            cells = row_cells(rs, ("miou", "acc"), ("n_annotations", "n_collects"))
             print(f"| {strategy} | {agent} | {cells} | {pv[0]:.3f} | {pv[1]:.3f} | {pv[2]} | {pv[3]} |")
         if diff is not None:
             d = diff.diff
@@ -109,6 +103,24 @@ def paper_method(agent: str) -> str:
 
 def mean(xs: list[float]) -> float:
     return sum(xs) / len(xs) if xs else float("nan")
+
+
+def on_common_episodes(groups: list[list[dict[str, Any]]]) -> tuple[list[list[dict[str, Any]]], set[int]]:
+    """Each group of records kept to the episodes that every non-empty group has (empty ones stay
+    empty), and those episodes."""
+    filled = [g for g in groups if g]
+    common = set.intersection(*({r["episode"] for r in g} for g in filled)) if filled else set()
+    return [[r for r in g if r["episode"] in common] for g in groups], common
+
+
+def row_cells(rs: list[dict[str, Any]], metrics: tuple[str, ...], counts: tuple[str, ...]) -> str:
+    """Table cells ``episodes | metric means (3 decimals) | count means (1 decimal)``; dashes
+    when there are no records."""
+    if not rs:
+        return " | ".join(["0"] + ["-"] * (len(metrics) + len(counts)))
+    m = [f"{mean([r['metrics'][k] for r in rs]):.3f}" for k in metrics]
+    c = [f"{mean([r[k] for r in rs]):.1f}" for k in counts]
+    return " | ".join([str(len(rs)), *m, *c])
 
 
 def main() -> None:
@@ -147,8 +159,8 @@ def main() -> None:
         field = "n_annotations" if "Steps" in task_id else "n_steps"
         ours = by_agent(recs)
         if ours and not args.all:
-            common = set.intersection(*({r["episode"] for r in rs} for rs in ours.values()))
-            ours = {a: [r for r in rs if r["episode"] in common] for a, rs in ours.items()}
+            restricted, common = on_common_episodes(list(ours.values()))
+            ours = dict(zip(ours, restricted, strict=True))
         print(f"\n### {task_id} ({args.split}) vs the paper's Table {1 if 'Steps' in task_id else 2}\n")
         if ours and not args.all:
             print(
@@ -160,13 +172,7 @@ def main() -> None:
         print("|---|---|---|---|---|---|---|---|---|---|---|")
         for method, pv in paper.items():
             for agent in [a for a in ours if paper_method(a) == method] or [method]:
-                rs = ours.get(agent, [])
-                if rs:
-                    m = [mean([r["metrics"][k] for r in rs]) for k in ("miou", "miou_top10", "acc")]
-                    c = [mean([r[field] for r in rs]), mean([r["n_collects"] for r in rs])]
-                    cells = f"{len(rs)} | {m[0]:.3f} | {m[1]:.3f} | {m[2]:.3f} | {c[0]:.1f} | {c[1]:.1f}"
-                else:
-                    cells = "0 | - | - | - | - | -"
+                cells = row_cells(ours.get(agent, []), ("miou", "miou_top10", "acc"), (field, "n_collects"))
                 print(f"| {agent} | {cells} | {pv[0]:.3f} | {pv[1]:.3f} | {pv[2]} | {pv[3]} |")
         ranked = sorted(ours, key=lambda a: -mean([r["metrics"]["miou"] for r in ours[a]]))
         print(f"\nOrder by mIoU, ours: {' > '.join(ranked) or '-'}; paper: {' > '.join(paper)}")
