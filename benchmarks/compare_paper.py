@@ -1,13 +1,16 @@
 """Side-by-side table of our baselines' results and the paper's Tables 1 and 2 (and 4/5 on val).
 
     .venv/bin/python benchmarks/compare_paper.py [--results results] [--split test] [--agents a,b,...]
+        [--episodes 0-11]
 
 With ``--split val`` a third part sets the perception strategies of the space filler and bounce
 (threshold, random perception) beside the paper's Tables 4 and 5 (val, 256 steps), with the paired
 difference random minus threshold; ``--agents`` and ``--exclude`` do not apply to it.
 
 Ours: means over the committed result files, restricted to the episodes that every agent with results
-has finished (so the rows compare like with like while a split is unfinished; ``--all`` drops that). Paper: Nilsson et al. (AAAI 2021), Tables 1 and 2,
+has finished (so the rows compare like with like while a split is unfinished; ``--all`` drops that;
+``--episodes`` keeps only those episode indices first, in every part, so that a table quoted in the docs
+stays the same while more episodes land). Paper: Nilsson et al. (AAAI 2021), Tables 1 and 2,
 Matterport3D test scenes. Orderings are printed for both, since magnitudes are not comparable
 (procedural houses, a smaller perception preset, DIS instead of PWC-Net flow).
 """
@@ -15,8 +18,10 @@ Matterport3D test scenes. Orderings are printed for both, since magnitudes are n
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
+from evl_bench.runner.run import RunError, parse_episodes
 from evl_bench.scoring.commands import registry_task_hash
 from evl_bench.scoring.leaderboard import load_results
 from evl_bench.scoring.stats import PairedDifference, paired_difference
@@ -95,6 +100,20 @@ def print_perception(records: list[dict[str, Any]], split: str, common_only: boo
         print("Learnt perception is an RL export (variant learnt_perception) that is not trained here.")
 
 
+def keep_episodes(records: list[dict[str, Any]], episodes: str | None) -> list[dict[str, Any]]:
+    """The records whose episode index is in ``episodes`` (``"0-11,20"``, the runner's syntax); None: all.
+
+    Raises ValueError with the runner's message on a bad list.
+    """
+    if episodes is None:
+        return records
+    try:
+        keep = set(parse_episodes(episodes, sys.maxsize))
+    except RunError as e:
+        raise ValueError(str(e)) from None
+    return [r for r in records if r["episode"] in keep]
+
+
 def paper_method(agent: str) -> str:
     """The paper's row for one of our agents: an exported RL policy (``rl-<variant>-<k>k``, see
     ``evl-bench export-rl``) is the paper's RL agent; the baselines keep their names."""
@@ -138,10 +157,15 @@ def main() -> None:
         default="",
         help="comma-separated agents left out (and out of the common episodes), e.g. an RL row",
     )
+    p.add_argument("--episodes", default=None, help="only these episode indices, e.g. 0-11 (default all)")
     args = p.parse_args()
     excluded = {a for a in args.exclude.split(",") if a}
     selected = {a for a in args.agents.split(",") if a}
     records, _ = load_results(args.results, task_hash=registry_task_hash)
+    try:
+        records = keep_episodes(records, args.episodes)
+    except ValueError as e:
+        p.error(str(e))
     unknown = (selected | excluded) - {r["agent"] for r in records}
     if unknown:
         p.error(f"no results for agent(s) {', '.join(sorted(unknown))} in {args.results}")

@@ -43,3 +43,14 @@ def test_all_episodes_when_not_restricted_and_no_difference_without_both_strateg
     assert [len(rs) for _, _, rs in rows] == [3, 0, 2]
     rows, diff = bench.perception_rows(RECORDS, "space-filler")
     assert [len(rs) for _, _, rs in rows] == [1, 0, 0] and diff is None
+
+
+def test_episode_filter_keeps_only_the_listed_indices_and_rejects_a_bad_list():
+    assert bench.keep_episodes(RECORDS, None) is RECORDS
+    kept = bench.keep_episodes(RECORDS, "0,2-3")
+    assert sorted({r["episode"] for r in kept}) == [0, 2, 3] and len(kept) == 6
+    rows, diff = bench.perception_rows(bench.keep_episodes(RECORDS, "1"), "bounce")
+    assert [[r["episode"] for r in rs] for _, _, rs in rows] == [[1], [], [1]]
+    assert diff.n_pairs == 1 and diff.diff.value == pytest.approx(0.1)
+    with pytest.raises(ValueError, match="bad episode"):
+        bench.keep_episodes(RECORDS, "3-1")
