@@ -18,11 +18,9 @@ Matterport3D test scenes. Orderings are printed for both, since magnitudes are n
 from __future__ import annotations
 
 import argparse
-import sys
 from typing import Any
 
-from evl_bench.runner.run import RunError, parse_episodes
-from evl_bench.scoring.commands import registry_task_hash
+from evl_bench.scoring.commands import episode_filter, registry_task_hash
 from evl_bench.scoring.leaderboard import load_results
 from evl_bench.scoring.stats import PairedDifference, paired_difference
 from evl_bench.scoring.tables import by_agent
@@ -105,13 +103,8 @@ def keep_episodes(records: list[dict[str, Any]], episodes: str | None) -> list[d
 
     Raises ValueError with the runner's message on a bad list.
     """
-    if episodes is None:
-        return records
-    try:
-        keep = set(parse_episodes(episodes, sys.maxsize))
-    except RunError as e:
-        raise ValueError(str(e)) from None
-    return [r for r in records if r["episode"] in keep]
+    keep = episode_filter(episodes)
+    return records if keep is None else [r for r in records if r["episode"] in keep]
 
 
 def paper_method(agent: str) -> str:

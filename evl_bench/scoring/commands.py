@@ -53,8 +53,11 @@ def cmd_leaderboard(args: argparse.Namespace, task_hash: Callable[[str], str] | 
     return 0
 
 
-def _episode_filter(text: str | None) -> set[int] | None:
-    """The episodes ``--episodes`` keeps (``"0-11,20"``), None for all."""
+def episode_filter(text: str | None) -> set[int] | None:
+    """The episode indices an ``--episodes`` list keeps (``"0-11,20"``, the runner's syntax), None for all.
+
+    Raises ValueError with the runner's message on a bad list.
+    """
     if text is None:
         return None
     from evl_bench.runner.run import RunError, parse_episodes  # only when asked: it loads the runner
@@ -68,7 +71,7 @@ def _episode_filter(text: str | None) -> set[int] | None:
 def cmd_score(args: argparse.Namespace, task_hash: Callable[[str], str] | None = None) -> int:
     try:
         records, _ = load_results(args.results, args.bundle, task_hash)
-        keep = _episode_filter(args.episodes)
+        keep = episode_filter(args.episodes)
         if keep is not None:
             records = [r for r in records if r["episode"] in keep]
         chosen = {
