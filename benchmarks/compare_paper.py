@@ -20,7 +20,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from evl_bench.scoring.commands import episode_filter, registry_task_hash
+from evl_bench.scoring.commands import keep_episodes, registry_task_hash
 from evl_bench.scoring.leaderboard import load_results
 from evl_bench.scoring.stats import PairedDifference, paired_difference
 from evl_bench.scoring.tables import by_agent
@@ -96,15 +96,6 @@ def print_perception(records: list[dict[str, Any]], split: str, common_only: boo
                 f"{d.value:+.3f} [{d.lo:+.3f}, {d.hi:+.3f}] (95 % bootstrap); paper {PAPER_PERCEPTION[base]['random'][0] - PAPER_PERCEPTION[base]['threshold'][0]:+.3f}"
             )
         print("Learnt perception is an RL export (variant learnt_perception) that is not trained here.")
-
-
-def keep_episodes(records: list[dict[str, Any]], episodes: str | None) -> list[dict[str, Any]]:
-    """The records whose episode index is in ``episodes`` (``"0-11,20"``, the runner's syntax); None: all.
-
-    Raises ValueError with the runner's message on a bad list.
-    """
-    keep = episode_filter(episodes)
-    return records if keep is None else [r for r in records if r["episode"] in keep]
 
 
 def paper_method(agent: str) -> str:

@@ -13,6 +13,7 @@ import shlex
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from evl_bench.runner.records import RecordError
 from evl_bench.scoring import stats
@@ -53,27 +54,26 @@ def cmd_leaderboard(args: argparse.Namespace, task_hash: Callable[[str], str] | 
     return 0
 
 
-def episode_filter(text: str | None) -> set[int] | None:
-    """The episode indices an ``--episodes`` list keeps (``"0-11,20"``, the runner's syntax), None for all.
+def keep_episodes(records: list[dict[str, Any]], episodes: str | None) -> list[dict[str, Any]]:
+    """The records whose episode index is in ``episodes`` (``"0-11,20"``, the runner's syntax); None: all.
 
     Raises ValueError with the runner's message on a bad list.
     """
-    if text is None:
-        return None
+    if episodes is None:
+        return records
     from evl_bench.runner.run import RunError, parse_episodes  # only when asked: it loads the runner
 
     try:
-        return set(parse_episodes(text, sys.maxsize))
+        keep = set(parse_episodes(episodes, sys.maxsize))
     except RunError as e:
         raise ValueError(str(e)) from None
+    return [r for r in records if r["episode"] in keep]
 
 
 def cmd_score(args: argparse.Namespace, task_hash: Callable[[str], str] | None = None) -> int:
     try:
         records, _ = load_results(args.results, args.bundle, task_hash)
-        keep = episode_filter(args.episodes)
-        if keep is not None:
-            records = [r for r in records if r["episode"] in keep]
+        records = keep_episodes(records, args.episodes)
         chosen = {
             k: v
             for k, v in sections(records).items()
