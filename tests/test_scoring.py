@@ -91,6 +91,33 @@ def test_stratified_bootstrap_keeps_each_stratum_size():
         stats.bootstrap_ci(x, strata=["h0"])
 
 
+def test_cluster_bootstrap_resamples_whole_houses():
+    # Two houses, all variation between them: the house-level interval spans both house means,
+    # the episode-level one over 8 "independent" episodes is narrower.
+    x, houses = [0.0] * 4 + [1.0] * 4, [7] * 4 + [9] * 4
+    assert stats.cluster_bootstrap_ci(x, houses) == stats.Estimate(0.5, 0.0, 1.0, 8)
+    plain = stats.bootstrap_ci(x)
+    assert 0.0 < plain.lo < 0.5 < plain.hi < 1.0
+    # One episode per house: the same draws as the episode bootstrap.
+    y = [0.1, 0.5, 0.2, 0.9, 0.4]
+    assert stats.cluster_bootstrap_ci(y, [0, 1, 2, 3, 4], seed=3) == stats.bootstrap_ci(y, seed=3)
+    # Unequal houses weigh by size: the point is the plain mean over episodes.
+    assert stats.cluster_bootstrap_ci([0.0, 0.0, 0.0, 1.0], ["a", "a", "a", "b"]).value == 0.25
+    one = stats.cluster_bootstrap_ci([0.2, 0.4], [5, 5])  # one house: no interval, not a narrow one
+    assert one.value == pytest.approx(0.3) and np.isnan(one.lo) and np.isnan(one.hi)
+    assert np.isnan(stats.cluster_bootstrap_ci([], []).value)
+    with pytest.raises(ValueError, match="one label per episode"):
+        stats.cluster_bootstrap_ci(x, [1, 2])
+
+
+def test_paired_difference_by_house_needs_every_label():
+    scores, ref = {0: 0.5, 1: 0.5, 2: 1.0, 3: 1.0}, {0: 0.5, 1: 0.5, 2: 0.5, 3: 0.5}
+    d = stats.paired_difference(scores, ref, clusters={0: 0, 1: 0, 2: 1, 3: 1}).diff
+    assert (d.value, d.lo, d.hi) == pytest.approx((0.25, 0.0, 0.5))
+    with pytest.raises(ValueError, match=r"no cluster label for episode\(s\) \[3\]"):
+        stats.paired_difference(scores, ref, clusters={0: 0, 1: 0, 2: 1})
+
+
 def test_iqm_is_the_mean_of_the_middle_half():
     assert stats.iqm([8, 1, 7, 2, 6, 3, 5, 4]) == pytest.approx(4.5)
     assert stats.iqm([1, 2, 3, 100]) == pytest.approx(2.5)
@@ -316,6 +343,30 @@ def test_score_command_keeps_only_the_episodes_asked_for(tmp_path, capsys):
     assert "bad episode range '5-1'" in capsys.readouterr().err
     assert cli(base + ["--episodes", "7"]) == 2  # nothing left to score
     assert "split val under" in (err := capsys.readouterr().err) and "among episodes 7" in err
+
+
+def test_score_command_can_resample_houses(tmp_path, capsys):
+    def housed(agent: str, episode: int, miou: float, house: int | None) -> dict:
+        return {**rec(agent, episode, miou=miou, acc=miou), "house_seed": house}
+
+    records = [housed("a", e, float(e >= 4), 10 + e // 4) for e in range(8)]  # house 10: 0, house 11: 1
+    records += [housed("b", e, 0.5, 10 + e // 4) for e in range(8)]
+    root = tmp_path / "results"
+    write_results(root, records)
+    base = ["score", "--results", str(root), "--task", FS, "--split", "val", "--reference", "b"]
+    assert cli(base + ["--resample", "house"]) == 0
+    out = capsys.readouterr().out
+    assert "intervals resample whole houses, 2 here" in out
+    assert "0.500 [0.000, 1.000]" in out  # a's mIoU: either house alone
+    assert "0.000 [-0.500, 0.500]" in out  # a - b
+    assert cli(base) == 0  # episodes (the default): narrower
+    out = capsys.readouterr().out
+    assert "whole houses" not in out and "0.500 [0.000, 1.000]" not in out
+    assert cli(base + ["--resample", "house", "--episodes", "0-1"]) == 0  # one house: no interval
+    assert "0.000 [-]" in capsys.readouterr().out
+    write_results(root, [housed("c", 0, 0.5, None)])
+    assert cli(base + ["--resample", "house"]) == 2
+    assert "c episode 0 has no house_seed" in capsys.readouterr().err
 
 
 # ---- bundles ---------------------------------------------------------------------------------

@@ -20,7 +20,7 @@ from evl_bench.scoring import stats
 from evl_bench.scoring.bundle import make_bundle
 from evl_bench.scoring.curves import write_curves
 from evl_bench.scoring.leaderboard import load_results, render_leaderboard, sync_file
-from evl_bench.scoring.tables import format_table, paired_table, sections, summarize
+from evl_bench.scoring.tables import RESAMPLE, format_table, house_of, paired_table, sections, summarize
 
 
 def _leaderboard_command(args: argparse.Namespace) -> str:
@@ -87,19 +87,28 @@ def cmd_score(args: argparse.Namespace, task_hash: Callable[[str], str] | None =
             )
             return 2
         for (task_id, split), recs in chosen.items():
-            df = summarize(recs, n_boot=args.n_boot)
+            df = summarize(recs, n_boot=args.n_boot, resample=args.resample)
+            n_houses = (
+                len({house_of(r) for r in recs if r["status"] == "ok"}) if args.resample == "house" else 0
+            )
             print(
-                f"\n{task_id} {split} ({df.attrs['protocol']}; AUC over 0..{df.attrs['auc_n']} annotations)"
+                f"\n{task_id} {split} ({df.attrs['protocol']}; AUC over 0..{df.attrs['auc_n']} annotations"
+                + (f"; intervals resample whole houses, {n_houses} here" if n_houses else "")
+                + ")"
             )
             print(format_table(df).to_string(index=False))
             if args.reference and args.reference not in {r["agent"] for r in recs}:
                 print(f"\nno paired differences: {args.reference} has no results on {task_id} {split}")
             elif args.reference:
-                print(f"\npaired differences vs {args.reference} (agent - reference, shared ok episodes)")
                 print(
-                    format_table(paired_table(recs, args.reference, n_boot=args.n_boot)).to_string(
-                        index=False
-                    )
+                    f"\npaired differences vs {args.reference} (agent - reference, shared ok episodes"
+                    + ("; intervals resample whole houses" if args.resample == "house" else "")
+                    + ")"
+                )
+                print(
+                    format_table(
+                        paired_table(recs, args.reference, n_boot=args.n_boot, resample=args.resample)
+                    ).to_string(index=False)
                 )
     except (RecordError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
@@ -155,6 +164,13 @@ def register(
         "--episodes",
         metavar="LIST",
         help="only these episode indices, e.g. 0-11 (to reproduce a comparison while a split is unfinished)",
+    )
+    p.add_argument(
+        "--resample",
+        choices=RESAMPLE,
+        default="episode",
+        help="what the 95 %% intervals resample: episodes (default, the leaderboard's) or whole houses, "
+        "which includes the variation between houses (itself noisy with few houses; needs 2 or more)",
     )
     p.set_defaults(func=lambda a: cmd_score(a, task_hash))
 

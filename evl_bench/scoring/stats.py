@@ -2,7 +2,9 @@
 
 Every function takes plain arrays (one value per episode) and a fixed seed, so the same scores give
 the same numbers on every run. Intervals are percentile bootstrap intervals over episodes
-(optionally stratified, e.g. by house: resampling within each stratum keeps its size).
+(optionally stratified, e.g. by house: resampling within each stratum keeps its size), or cluster
+bootstrap intervals that resample whole houses, which include the variation between houses that an
+episode-level interval over a few houses leaves out.
 """
 
 from __future__ import annotations
@@ -98,6 +100,44 @@ def bootstrap_ci(
     return Estimate(point, float(min(lo, point)), float(max(hi, point)), int(x.size))
 
 
+def cluster_bootstrap_ci(
+    x: np.ndarray | list[float],
+    clusters: np.ndarray | list[Hashable],
+    n_boot: int = N_BOOT,
+    seed: int = SEED,
+    level: float = LEVEL,
+) -> Estimate:
+    """The mean over episodes with a percentile interval that resamples whole clusters (houses).
+
+    Each resample draws as many clusters as there are, with replacement, and takes the mean over all
+    episodes of the drawn clusters (clusters of unequal size weigh by their size, so the point is the
+    plain mean over episodes). With one episode per cluster this is :func:`bootstrap_ci` exactly
+    (the same draws for the same seed). Fewer than two clusters cannot show any variation between
+    them: the interval is then (NaN, NaN), not a falsely narrow one.
+    """
+    x = np.asarray(x, dtype=float)
+    clusters = np.asarray(clusters)
+    if x.ndim != 1:
+        raise ValueError(f"expected one score per episode (1-D), got shape {x.shape}")
+    if clusters.shape != x.shape:
+        raise ValueError(f"clusters must have one label per episode ({x.size}), got shape {clusters.shape}")
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level must be in (0, 1), got {level}")
+    if x.size == 0:
+        return Estimate(float("nan"), float("nan"), float("nan"), 0)
+    point = float(x.mean())
+    labels = sorted(set(clusters.tolist()))
+    if len(labels) < 2:
+        return Estimate(point, float("nan"), float("nan"), int(x.size))
+    sums = np.array([x[clusters == c].sum() for c in labels])
+    counts = np.array([np.count_nonzero(clusters == c) for c in labels], dtype=float)
+    idx = np.random.default_rng(seed).integers(0, len(labels), size=(n_boot, len(labels)))
+    samples = sums[idx].sum(axis=1) / counts[idx].sum(axis=1)
+    alpha = (1.0 - level) / 2.0
+    lo, hi = np.quantile(samples, [alpha, 1.0 - alpha])
+    return Estimate(point, float(min(lo, point)), float(max(hi, point)), int(x.size))
+
+
 def bootstrap_band(
     values: np.ndarray, n_boot: int = N_BOOT, seed: int = SEED, level: float = LEVEL
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -124,15 +164,25 @@ def paired_difference(
     n_boot: int = N_BOOT,
     seed: int = SEED,
     level: float = LEVEL,
+    clusters: Mapping[Hashable, Hashable] | None = None,
 ) -> PairedDifference:
     """Bootstrap the mean of ``scores[k] - reference[k]`` over the episode keys both have.
 
-    Keys present in only one mapping are dropped and counted in ``n_dropped``.
+    Keys present in only one mapping are dropped and counted in ``n_dropped``. With ``clusters``
+    (episode key -> house), the interval resamples whole houses (:func:`cluster_bootstrap_ci`).
     """
     common = sorted(set(scores) & set(reference))
     dropped = len(set(scores) ^ set(reference))
     d = np.array([scores[k] - reference[k] for k in common], dtype=float)
-    return PairedDifference(bootstrap_ci(d, n_boot=n_boot, seed=seed, level=level), len(common), dropped)
+    if clusters is None:
+        est = bootstrap_ci(d, n_boot=n_boot, seed=seed, level=level)
+    else:
+        missing = [k for k in common if k not in clusters]
+        if missing:
+            raise ValueError(f"no cluster label for episode(s) {missing[:5]}")
+        labels = np.array([clusters[k] for k in common])
+        est = cluster_bootstrap_ci(d, labels, n_boot=n_boot, seed=seed, level=level)
+    return PairedDifference(est, len(common), dropped)
 
 
 def step_values(

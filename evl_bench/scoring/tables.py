@@ -33,6 +33,8 @@ METRICS = (("mIoU", "miou"), ("Acc", "acc"), ("mIoU@10", "miou_top10"))
 #: steps, the whole 100-annotation budget for fixed budget (the paper's figure 5).
 AUC_HORIZON = {"fixed_steps": 20, "fixed_budget": 100}
 Section = tuple[str, str]  # (task_id, split)
+#: What a bootstrap interval resamples: episodes (the leaderboard's), or whole houses.
+RESAMPLE = ("episode", "house")
 
 
 def protocol_of(task_id: str, protocol: str | None = None) -> str:
@@ -88,6 +90,22 @@ def by_agent(records: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
     return out
 
 
+def house_of(record: dict[str, Any]) -> int:
+    """The house an episode ran in (its ``house_seed``), the unit a ``resample="house"`` interval draws."""
+    house = record.get("house_seed")
+    if house is None:
+        raise RecordError(
+            f"{record.get('agent')} episode {record.get('episode')} has no house_seed: "
+            "house-level intervals need it (rerun the episode, or resample episodes)"
+        )
+    return int(house)
+
+
+def _check_resample(resample: str) -> None:
+    if resample not in RESAMPLE:
+        raise ValueError(f"resample must be one of {', '.join(RESAMPLE)}, got {resample!r}")
+
+
 def ann_curve(record: dict[str, Any], y: str = "miou") -> tuple[np.ndarray, np.ndarray]:
     """The record's (n_ann, y) points in measurement (step) order."""
     pts = sorted(record["curve"], key=lambda p: p["step"])
@@ -104,6 +122,7 @@ def summarize(
     n_boot: int = stats.N_BOOT,
     seed: int = stats.SEED,
     auc_n: int | None = None,
+    resample: str = "episode",
 ) -> pd.DataFrame:
     """One row per agent for one (task, split): the paper's table for its protocol, with intervals.
 
@@ -113,8 +132,12 @@ def summarize(
     on [0, N] divided by N, where N (``df.attrs["auc_n"]``) is ``auc_n`` if given, else the most
     annotations of any ok episode in the section (an episode's curve counts 0 before its first measurement and is held
     after its last). Rows are sorted by mIoU (best first), then name. ``df.attrs`` holds task_id,
-    split, task_hash, protocol and auc_n.
+    split, task_hash, protocol, auc_n and resample.
+
+    ``resample`` picks what the intervals resample (:data:`RESAMPLE`): ``"episode"`` (the default,
+    the leaderboard's) or ``"house"``, whole houses, which includes the variation between houses.
     """
+    _check_resample(resample)
     task_id, split, task_hash, protocol = _section_info(records)
     count_col, count_field = PROTOCOLS[protocol]
     n_auc = auc_horizon(records) if auc_n is None else auc_n
@@ -129,8 +152,12 @@ def summarize(
             "AUC": [stats.step_auc(*ann_curve(r), n_auc) for r in ok] if n_auc > 0 else [],
         }
         row: dict[str, Any] = {"Method": agent}
+        houses = [house_of(r) for r in ok] if resample == "house" else None
         for col in columns:
-            est = stats.bootstrap_ci(values[col], n_boot=n_boot, seed=seed)
+            if houses is None:
+                est = stats.bootstrap_ci(values[col], n_boot=n_boot, seed=seed)
+            else:
+                est = stats.cluster_bootstrap_ci(values[col], houses, n_boot=n_boot, seed=seed)
             row.update({col: est.value, f"{col}_lo": est.lo, f"{col}_hi": est.hi})
         row.update(
             ok=len(ok),
@@ -141,23 +168,34 @@ def summarize(
     df = pd.DataFrame(rows)
     df = df.sort_values(["mIoU", "Method"], ascending=[False, True], na_position="last", kind="mergesort")
     df = df.reset_index(drop=True)
-    df.attrs.update(task_id=task_id, split=split, task_hash=task_hash, protocol=protocol, auc_n=n_auc)
+    df.attrs.update(
+        task_id=task_id, split=split, task_hash=task_hash, protocol=protocol, auc_n=n_auc, resample=resample
+    )
     return df
 
 
 def paired_table(
-    records: list[dict[str, Any]], reference: str, n_boot: int = stats.N_BOOT, seed: int = stats.SEED
+    records: list[dict[str, Any]],
+    reference: str,
+    n_boot: int = stats.N_BOOT,
+    seed: int = stats.SEED,
+    resample: str = "episode",
 ) -> pd.DataFrame:
     """Per agent, the mean paired difference (agent - reference) in mIoU and Acc on shared episodes.
 
     Only episodes that both agents finished ok are paired (by episode index); the others are
     dropped and counted in ``dropped``. Columns: Method, ``d_mIoU``, ``d_mIoU_lo``, ``d_mIoU_hi``,
-    the same for Acc, ``pairs``, ``dropped``; same row order as ``summarize``.
+    the same for Acc, ``pairs``, ``dropped``; same row order as ``summarize``. ``resample="house"``:
+    the intervals resample whole houses (an episode index names the same house for every agent).
     """
+    _check_resample(resample)
     _section_info(records)
     agents = by_agent(records)
     if reference not in agents:
         raise ValueError(f"reference agent {reference!r} has no results here; agents: {', '.join(agents)}")
+    houses = (
+        {r["episode"]: house_of(r) for r in records if r["status"] == "ok"} if resample == "house" else None
+    )
 
     def scores(agent: str, field: str) -> dict[int, float]:
         return {r["episode"]: r["metrics"][field] for r in agents[agent] if r["status"] == "ok"}
@@ -169,21 +207,24 @@ def paired_table(
         row: dict[str, Any] = {"Method": agent}
         for col, field in METRICS:  # every metric is present in every ok episode: same pairs for all
             diff = stats.paired_difference(
-                scores(agent, field), scores(reference, field), n_boot=n_boot, seed=seed
+                scores(agent, field), scores(reference, field), n_boot=n_boot, seed=seed, clusters=houses
             )
             e = diff.diff
             row.update({f"d_{col}": e.value, f"d_{col}_lo": e.lo, f"d_{col}_hi": e.hi})
             row.update(pairs=diff.n_pairs, dropped=diff.n_dropped)
         rows.append(row)
     df = pd.DataFrame(rows, columns=columns)
-    df.attrs.update(reference=reference)
+    df.attrs.update(reference=reference, resample=resample)
     return df
 
 
 def fmt_interval(value: float, lo: float, hi: float, digits: int) -> str:
-    """``"0.439 [0.412, 0.466]"``; ``"-"`` when there is no estimate."""
+    """``"0.439 [0.412, 0.466]"``; ``"-"`` when there is no estimate, ``"0.439 [-]"`` when it has no
+    interval (a house-level interval over fewer than two houses)."""
     if np.isnan(value):
         return "-"
+    if np.isnan(lo) or np.isnan(hi):
+        return f"{value:.{digits}f} [-]"
     return f"{value:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
