@@ -20,7 +20,7 @@ from evl_bench.scoring import stats
 from evl_bench.scoring.bundle import make_bundle
 from evl_bench.scoring.curves import write_curves
 from evl_bench.scoring.leaderboard import load_results, render_leaderboard, sync_file
-from evl_bench.scoring.tables import RESAMPLE, format_table, house_of, paired_table, sections, summarize
+from evl_bench.scoring.tables import RESAMPLE, format_table, paired_table, sections, summarize
 
 
 def _leaderboard_command(args: argparse.Namespace) -> str:
@@ -88,12 +88,10 @@ def cmd_score(args: argparse.Namespace, task_hash: Callable[[str], str] | None =
             return 2
         for (task_id, split), recs in chosen.items():
             df = summarize(recs, n_boot=args.n_boot, resample=args.resample)
-            n_houses = (
-                len({house_of(r) for r in recs if r["status"] == "ok"}) if args.resample == "house" else 0
-            )
+            by_house = "; intervals resample whole houses" if args.resample == "house" else ""
             print(
                 f"\n{task_id} {split} ({df.attrs['protocol']}; AUC over 0..{df.attrs['auc_n']} annotations"
-                + (f"; intervals resample whole houses, {n_houses} here" if n_houses else "")
+                + (f"{by_house}, {df.attrs['n_houses']} here" if by_house else "")
                 + ")"
             )
             print(format_table(df).to_string(index=False))
@@ -101,9 +99,7 @@ def cmd_score(args: argparse.Namespace, task_hash: Callable[[str], str] | None =
                 print(f"\nno paired differences: {args.reference} has no results on {task_id} {split}")
             elif args.reference:
                 print(
-                    f"\npaired differences vs {args.reference} (agent - reference, shared ok episodes"
-                    + ("; intervals resample whole houses" if args.resample == "house" else "")
-                    + ")"
+                    f"\npaired differences vs {args.reference} (agent - reference, shared ok episodes{by_house})"
                 )
                 print(
                     format_table(

@@ -71,6 +71,24 @@ def bootstrap_indices(
     return out
 
 
+def _sample(x: np.ndarray | list[float], level: float) -> np.ndarray:
+    """``x`` as a 1-D float array, after checking it and the interval level."""
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 1:
+        raise ValueError(f"expected one score per episode (1-D), got shape {x.shape}")
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level must be in (0, 1), got {level}")
+    return x
+
+
+def _percentile_estimate(samples: np.ndarray, point: float, n: int, level: float) -> Estimate:
+    """The percentile interval of the resampled ``samples`` around ``point``."""
+    alpha = (1.0 - level) / 2.0
+    lo, hi = np.quantile(samples, [alpha, 1.0 - alpha])
+    # Rounding in the resampled means must not put a constant sample's point outside its interval.
+    return Estimate(point, float(min(lo, point)), float(max(hi, point)), n)
+
+
 def bootstrap_ci(
     x: np.ndarray | list[float],
     stat: Callable[[np.ndarray], np.ndarray] | None = None,
@@ -78,26 +96,25 @@ def bootstrap_ci(
     seed: int = SEED,
     level: float = LEVEL,
     strata: np.ndarray | list[Hashable] | None = None,
+    clusters: np.ndarray | list[Hashable] | None = None,
 ) -> Estimate:
     """Point estimate and percentile bootstrap interval of ``stat`` (default: the mean) over episodes.
 
     ``stat`` maps a ``(n_boot, n)`` array to ``n_boot`` values (it is applied along axis 1) and
-    must also accept one ``(n,)`` sample. A constant sample gives the interval (c, c).
+    must also accept one ``(n,)`` sample. A constant sample gives the interval (c, c). With
+    ``clusters`` (one label per episode, e.g. its house) the interval resamples whole clusters:
+    :func:`cluster_bootstrap_ci`, for the mean only and without ``strata``.
     """
-    x = np.asarray(x, dtype=float)
-    if x.ndim != 1:
-        raise ValueError(f"expected one score per episode (1-D), got shape {x.shape}")
-    if not 0.0 < level < 1.0:
-        raise ValueError(f"level must be in (0, 1), got {level}")
+    if clusters is not None:
+        if stat is not None or strata is not None:
+            raise ValueError("a cluster bootstrap takes the mean only, without strata")
+        return cluster_bootstrap_ci(x, clusters, n_boot=n_boot, seed=seed, level=level)
+    x = _sample(x, level)
     if x.size == 0:
         return Estimate(float("nan"), float("nan"), float("nan"), 0)
     stat = stat or (lambda a: np.mean(a, axis=-1))
     samples = np.asarray(stat(x[bootstrap_indices(x.size, n_boot, seed, strata)]), dtype=float)
-    alpha = (1.0 - level) / 2.0
-    lo, hi = np.quantile(samples, [alpha, 1.0 - alpha])
-    point = float(stat(x))
-    # Rounding in the resampled means must not put a constant sample's point outside its interval.
-    return Estimate(point, float(min(lo, point)), float(max(hi, point)), int(x.size))
+    return _percentile_estimate(samples, float(stat(x)), int(x.size), level)
 
 
 def cluster_bootstrap_ci(
@@ -115,27 +132,20 @@ def cluster_bootstrap_ci(
     (the same draws for the same seed). Fewer than two clusters cannot show any variation between
     them: the interval is then (NaN, NaN), not a falsely narrow one.
     """
-    x = np.asarray(x, dtype=float)
+    x = _sample(x, level)
     clusters = np.asarray(clusters)
-    if x.ndim != 1:
-        raise ValueError(f"expected one score per episode (1-D), got shape {x.shape}")
     if clusters.shape != x.shape:
         raise ValueError(f"clusters must have one label per episode ({x.size}), got shape {clusters.shape}")
-    if not 0.0 < level < 1.0:
-        raise ValueError(f"level must be in (0, 1), got {level}")
     if x.size == 0:
         return Estimate(float("nan"), float("nan"), float("nan"), 0)
     point = float(x.mean())
-    labels = sorted(set(clusters.tolist()))
-    if len(labels) < 2:
+    labels, member_of = np.unique(clusters, return_inverse=True)
+    if labels.size < 2:
         return Estimate(point, float("nan"), float("nan"), int(x.size))
-    sums = np.array([x[clusters == c].sum() for c in labels])
-    counts = np.array([np.count_nonzero(clusters == c) for c in labels], dtype=float)
-    idx = np.random.default_rng(seed).integers(0, len(labels), size=(n_boot, len(labels)))
-    samples = sums[idx].sum(axis=1) / counts[idx].sum(axis=1)
-    alpha = (1.0 - level) / 2.0
-    lo, hi = np.quantile(samples, [alpha, 1.0 - alpha])
-    return Estimate(point, float(min(lo, point)), float(max(hi, point)), int(x.size))
+    sums = np.bincount(member_of, weights=x)
+    counts = np.bincount(member_of).astype(float)
+    idx = bootstrap_indices(labels.size, n_boot, seed)  # clusters drawn as episodes are
+    return _percentile_estimate(sums[idx].sum(axis=1) / counts[idx].sum(axis=1), point, int(x.size), level)
 
 
 def bootstrap_band(
@@ -174,14 +184,13 @@ def paired_difference(
     common = sorted(set(scores) & set(reference))
     dropped = len(set(scores) ^ set(reference))
     d = np.array([scores[k] - reference[k] for k in common], dtype=float)
-    if clusters is None:
-        est = bootstrap_ci(d, n_boot=n_boot, seed=seed, level=level)
-    else:
+    labels = None
+    if clusters is not None:
         missing = [k for k in common if k not in clusters]
         if missing:
             raise ValueError(f"no cluster label for episode(s) {missing[:5]}")
-        labels = np.array([clusters[k] for k in common])
-        est = cluster_bootstrap_ci(d, labels, n_boot=n_boot, seed=seed, level=level)
+        labels = [clusters[k] for k in common]
+    est = bootstrap_ci(d, n_boot=n_boot, seed=seed, level=level, clusters=labels)
     return PairedDifference(est, len(common), dropped)
 
 

@@ -132,7 +132,7 @@ def summarize(
     on [0, N] divided by N, where N (``df.attrs["auc_n"]``) is ``auc_n`` if given, else the most
     annotations of any ok episode in the section (an episode's curve counts 0 before its first measurement and is held
     after its last). Rows are sorted by mIoU (best first), then name. ``df.attrs`` holds task_id,
-    split, task_hash, protocol, auc_n and resample.
+    split, task_hash, protocol, auc_n, resample and n_houses (the houses resampled, None by episode).
 
     ``resample`` picks what the intervals resample (:data:`RESAMPLE`): ``"episode"`` (the default,
     the leaderboard's) or ``"house"``, whole houses, which includes the variation between houses.
@@ -143,6 +143,7 @@ def summarize(
     n_auc = auc_horizon(records) if auc_n is None else auc_n
     columns = [*(m for m, _ in METRICS), count_col, "#Coll", "AUC"]
     rows = []
+    all_houses: set[int] = set()
     for agent, recs in by_agent(records).items():
         ok = [r for r in recs if r["status"] == "ok"]
         values = {
@@ -153,11 +154,9 @@ def summarize(
         }
         row: dict[str, Any] = {"Method": agent}
         houses = [house_of(r) for r in ok] if resample == "house" else None
+        all_houses.update(houses or ())
         for col in columns:
-            if houses is None:
-                est = stats.bootstrap_ci(values[col], n_boot=n_boot, seed=seed)
-            else:
-                est = stats.cluster_bootstrap_ci(values[col], houses, n_boot=n_boot, seed=seed)
+            est = stats.bootstrap_ci(values[col], n_boot=n_boot, seed=seed, clusters=houses)
             row.update({col: est.value, f"{col}_lo": est.lo, f"{col}_hi": est.hi})
         row.update(
             ok=len(ok),
@@ -169,7 +168,13 @@ def summarize(
     df = df.sort_values(["mIoU", "Method"], ascending=[False, True], na_position="last", kind="mergesort")
     df = df.reset_index(drop=True)
     df.attrs.update(
-        task_id=task_id, split=split, task_hash=task_hash, protocol=protocol, auc_n=n_auc, resample=resample
+        task_id=task_id,
+        split=split,
+        task_hash=task_hash,
+        protocol=protocol,
+        auc_n=n_auc,
+        resample=resample,
+        n_houses=len(all_houses) if resample == "house" else None,
     )
     return df
 
