@@ -45,7 +45,7 @@ def _threads_and_test_backbone(monkeypatch, random_backbone):
 
 
 def tiny(tmp_path, **changes):
-    return make_config("tiny", env_factory=FAKE, out_dir=str(tmp_path / "run"), device="cpu", **changes)
+    return make_config("tiny", **{"env_factory": FAKE, "out_dir": str(tmp_path / "run"), "device": "cpu", **changes})
 
 
 # -- policy ------------------------------------------------------------------------------------------
@@ -218,6 +218,46 @@ def test_saved_checkpoint_acts_deterministically(tmp_path, monkeypatch):
     assert run_agent(RLAgent(), 3) == first
     with pytest.raises(FileNotFoundError):
         RLAgent(tmp_path / "missing.zip")
+
+
+class PoseForward(ForwardOnly):
+    """A movement policy that declares privileged pose (as frontier does) and reads it."""
+
+    privileged = frozenset({"pose"})
+
+    def act(self, observation):
+        assert "pose" in observation, "the movement policy gets the privileged pose"
+        return super().act(observation)
+
+
+def fake_env_with_pose(task_id: str = "fake/FixedSteps-v0", privileged: frozenset = frozenset(), **overrides):
+    """The fake env, recording what it was asked for and adding a pose observation when asked."""
+    env = FakeEVLEnv(task_id=task_id, **overrides)
+    env.asked_privileged = frozenset(privileged)
+    if "pose" not in privileged:
+        return env
+    space = gym.spaces.Dict({**env.observation_space.spaces, "pose": gym.spaces.Box(-np.inf, np.inf, (3,))})
+    return gym.wrappers.TransformObservation(env, lambda o: {**o, "pose": np.zeros(3, np.float32)}, space)
+
+
+def test_learnt_perception_gets_its_movement_policys_privileged_information(tmp_path):
+    cfg = tiny(
+        tmp_path, variant="learnt_perception", movement_policy="tests.test_rl:PoseForward",
+        env_factory="tests.test_rl:fake_env_with_pose", total_timesteps=64,
+    )
+    env = build_env(cfg)
+    assert env.unwrapped.asked_privileged == {"pose"}
+    obs, info = env.reset(seed=0)
+    assert "pose" not in obs  # the policy network never sees it
+    env.step(0)  # "move on": PoseForward reads the pose from the unfiltered observation
+    train(cfg)
+    assert RLAgent(tmp_path / "run").privileged == frozenset({"pose"})  # the runner will make the env with it
+    # without a privileged movement policy, nothing is asked for (the plain fake env would refuse it)
+    plain = tiny(
+        tmp_path, variant="learnt_perception", movement_policy="tests.test_rl:ForwardOnly",
+        env_factory="tests.test_rl:fake_env_with_pose",
+    )
+    assert build_env(plain).unwrapped.asked_privileged == frozenset()
 
 
 def test_sampled_agent_is_filed_apart_and_reproducible_per_seed(tmp_path):

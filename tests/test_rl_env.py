@@ -65,3 +65,28 @@ def test_ppo_on_the_real_env_then_the_plugin_plays_an_episode(tmp_path, monkeypa
     assert len(actions) == summary["n_steps"] == 12 and all(0 <= a < 7 for a in actions)
     assert 0.0 <= summary["metrics"]["miou"] <= 1.0
     assert play(agent, eval_env)[0] == actions  # deterministic mode, same episode: same actions
+
+
+def test_learnt_perception_follows_the_space_fillers_path_on_the_real_env(tmp_path):
+    """The space filler needs the floor plan: the training env is made with it, the policy never sees it."""
+    from baselines.space_filler import SpaceFillerAgent
+
+    torch.set_num_threads(1)
+    cfg = make_config(
+        "tiny", task_id=TASK, variant="learnt_perception", out_dir=str(tmp_path / "run"), device="cpu",
+        movement_policy="baselines.space_filler:SpaceFillerAgent", max_steps=12,
+    )  # fmt: skip
+    env = build_env(cfg)
+    assert env.unwrapped.privileged == {"floor_plan"} and env.action_space.n == 3
+    obs, _ = env.reset(seed=0)
+    assert not {"pose", "depth", "floor_plan"} & set(obs)
+    # "move on" is the space filler's own next move: replay it on a second env of the same episode
+    twin = evl.make(TASK, privileged=SpaceFillerAgent.privileged, max_steps=12, flow="geometric")
+    twin_obs, twin_info = twin.reset(seed=0)
+    sf = SpaceFillerAgent()
+    sf.reset(twin_obs, twin_info)
+    for _ in range(6):
+        expected = sf.next_move(twin_obs)
+        _, _, _, _, info = env.step(0)
+        assert info["action"] == evl.ACTIONS[expected]
+        twin_obs, *_ = twin.step(expected)

@@ -33,7 +33,7 @@ from evl_bench.rl.train import (
     resolve,
     truncate_curves,
 )
-from evl_bench.rl.variants import ActionAdapter, MovementPolicy, Variant
+from evl_bench.rl.variants import ActionAdapter, MovementPolicy, Variant, movement_privileged
 
 CHECKPOINT_ENV = "EVL_RL_CHECKPOINT"
 SAMPLED_SUFFIX = "-sampled"
@@ -115,7 +115,8 @@ def export_policy(
 
 
 class RLAgent:
-    """The paper's RL agent, loaded from a checkpoint; no privileged information."""
+    """The paper's RL agent, loaded from a checkpoint. It uses no privileged information, except that a
+    ``learnt_perception`` agent declares what its movement policy uses (the space filler: the floor plan)."""
 
     name = "rl-agent"
     privileged: frozenset[str] = frozenset()
@@ -141,6 +142,7 @@ class RLAgent:
             ref = meta["config"].get("movement_policy")
             movement_policy = resolve(ref)() if ref else None
         self.adapter = ActionAdapter(self.variant, movement_policy)
+        self.privileged = movement_privileged(movement_policy)  # learnt_perception on a privileged path
         self.features: FeatureExtractor | None = None
         if "features" in self.keys:
             self.features = FeatureExtractor(run / meta["backbone"], device=device)

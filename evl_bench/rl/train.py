@@ -38,7 +38,15 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 from evl_bench.rl.features import FeatureExtractor, default_backbone_path
 from evl_bench.rl.policy import policy_kwargs, policy_observation_keys
-from evl_bench.rl.variants import ANNOTATE, COLLECT, ActionAdapter, AdaptedActions, Variant, get_variant
+from evl_bench.rl.variants import (
+    ANNOTATE,
+    COLLECT,
+    ActionAdapter,
+    AdaptedActions,
+    Variant,
+    get_variant,
+    movement_privileged,
+)
 
 META_FILE = "rl_meta.json"
 LATEST = "latest.zip"
@@ -181,12 +189,15 @@ def build_env(cfg: TrainConfig) -> gym.Env:
         overrides["feature_extractor"] = FeatureExtractor(
             backbone_path(cfg), device=str(get_device(cfg.device))
         )
+    movement = resolve(cfg.movement_policy)() if variant.fixed_movement and cfg.movement_policy else None
+    privileged = movement_privileged(movement)
+    if privileged:  # the movement policy's needs (e.g. the space filler's floor plan); the policy never sees them
+        overrides["privileged"] = privileged
     env = resolve(cfg.env_factory)(cfg.task_id, **overrides)
     env = EpisodeStats(env)
-    movement = resolve(cfg.movement_policy)() if variant.fixed_movement and cfg.movement_policy else None
     env = AdaptedActions(env, ActionAdapter(variant, movement))
     keys = policy_observation_keys(variant.use_phi_img, variant.use_phi_res, variant.use_propagated)
-    return FilterObservation(env, list(keys))
+    return FilterObservation(env, list(keys))  # drops pose / depth: the policy sees none of them
 
 
 def make_vec_env(cfg: TrainConfig) -> VecEnv:

@@ -77,6 +77,13 @@ def next_movement(policy: MovementPolicy, observation: dict) -> int:
     return move
 
 
+def movement_privileged(policy: MovementPolicy | None) -> frozenset[str]:
+    """The privileged information a movement policy declares (a baseline's ``privileged``; none if it
+    declares nothing). The env must be made with it, and a ``learnt_perception`` agent declares it as its
+    own: its path used that information even though its policy network never sees it."""
+    return frozenset(getattr(policy, "privileged", frozenset())) if policy is not None else frozenset()
+
+
 class ActionAdapter:
     """Maps a variant's policy action to environment actions.
 
