@@ -45,7 +45,9 @@ def _threads_and_test_backbone(monkeypatch, random_backbone):
 
 
 def tiny(tmp_path, **changes):
-    return make_config("tiny", **{"env_factory": FAKE, "out_dir": str(tmp_path / "run"), "device": "cpu", **changes})
+    return make_config(
+        "tiny", **{"env_factory": FAKE, "out_dir": str(tmp_path / "run"), "device": "cpu", **changes}
+    )
 
 
 # -- policy ------------------------------------------------------------------------------------------
@@ -242,8 +244,11 @@ def fake_env_with_pose(task_id: str = "fake/FixedSteps-v0", privileged: frozense
 
 def test_learnt_perception_gets_its_movement_policys_privileged_information(tmp_path):
     cfg = tiny(
-        tmp_path, variant="learnt_perception", movement_policy="tests.test_rl:PoseForward",
-        env_factory="tests.test_rl:fake_env_with_pose", total_timesteps=64,
+        tmp_path,
+        variant="learnt_perception",
+        movement_policy="tests.test_rl:PoseForward",
+        env_factory="tests.test_rl:fake_env_with_pose",
+        total_timesteps=64,
     )
     env = build_env(cfg)
     assert env.unwrapped.asked_privileged == {"pose"}
@@ -254,7 +259,9 @@ def test_learnt_perception_gets_its_movement_policys_privileged_information(tmp_
     assert RLAgent(tmp_path / "run").privileged == frozenset({"pose"})  # the runner will make the env with it
     # without a privileged movement policy, nothing is asked for (the plain fake env would refuse it)
     plain = tiny(
-        tmp_path, variant="learnt_perception", movement_policy="tests.test_rl:ForwardOnly",
+        tmp_path,
+        variant="learnt_perception",
+        movement_policy="tests.test_rl:ForwardOnly",
         env_factory="tests.test_rl:fake_env_with_pose",
     )
     assert build_env(plain).unwrapped.asked_privileged == frozenset()

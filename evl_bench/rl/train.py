@@ -191,7 +191,7 @@ def build_env(cfg: TrainConfig) -> gym.Env:
         )
     movement = resolve(cfg.movement_policy)() if variant.fixed_movement and cfg.movement_policy else None
     privileged = movement_privileged(movement)
-    if privileged:  # the movement policy's needs (e.g. the space filler's floor plan); the policy never sees them
+    if privileged:  # the movement policy's (the space filler's floor plan); the policy never sees it
         overrides["privileged"] = privileged
     env = resolve(cfg.env_factory)(cfg.task_id, **overrides)
     env = EpisodeStats(env)
