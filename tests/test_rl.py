@@ -257,6 +257,11 @@ def test_learnt_perception_gets_its_movement_policys_privileged_information(tmp_
     env.step(0)  # "move on": PoseForward reads the pose from the unfiltered observation
     train(cfg)
     assert RLAgent(tmp_path / "run").privileged == frozenset({"pose"})  # the runner will make the env with it
+    from evl_bench.rl.agent import export_policy
+
+    export_policy(tmp_path / "run", tmp_path / "export")  # named after the path it learnt on
+    exported = RLAgent(tmp_path / "export")
+    assert exported.name == "rl-learnt-perception-PoseForward-0k" and exported.privileged == {"pose"}
     # without a privileged movement policy, nothing is asked for (the plain fake env would refuse it)
     plain = tiny(
         tmp_path,

@@ -76,6 +76,19 @@ def load_policy(zip_path: str | Path, device: str = "cpu"):
     return policy
 
 
+def default_export_name(meta: dict, steps: int) -> str:
+    """``rl-<variant>-<k steps>k``; a ``learnt_perception`` policy also names the path it learnt on
+    (``rl-learnt-perception-space-filler-51k``), as one trained on bounce's path is another agent."""
+    variant = meta["variant"]["name"].replace("_", "-")
+    ref = meta["config"].get("movement_policy") if meta["variant"].get("fixed_movement") else None
+    if ref:
+        mover = resolve(ref)
+        variant += "-" + str(
+            getattr(mover, "base_name", None) or getattr(mover, "name", None) or mover.__name__
+        )
+    return f"rl-{variant}-{steps // 1000}k"
+
+
 def export_policy(
     checkpoint: str | Path, out_dir: str | Path, half: bool = True, name: str | None = None
 ) -> Path:
@@ -84,8 +97,8 @@ def export_policy(
     to commit. Training cannot resume from it (no Adam state); it resumes from the run folder.
 
     ``name`` is the agent name that results of this policy are filed under (default
-    ``rl-<variant>-<thousands of training steps>k``), so that two checkpoints never share a results
-    file."""
+    ``rl-<variant>-<thousands of training steps>k``, see ``default_export_name``), so that two
+    checkpoints never share a results file."""
     zip_path, run = locate_checkpoint(checkpoint)
     data, state = read_policy_checkpoint(zip_path)
     keep = {"policy_class", "observation_space", "action_space", "policy_kwargs", "num_timesteps", "seed"}
@@ -103,7 +116,7 @@ def export_policy(
     meta = json.loads((run / META_FILE).read_text())
     steps = int(data.get("num_timesteps", 0))
     meta["exported_from"] = {"checkpoint": zip_path.name, "num_timesteps": steps}
-    meta["name"] = name or f"rl-{meta['variant']['name'].replace('_', '-')}-{steps // 1000}k"
+    meta["name"] = name or default_export_name(meta, steps)
     if not valid_name(meta["name"]):
         raise ValueError(f"agent name {meta['name']!r}: use letters, digits, '.', '_' or '-'")
     (out / META_FILE).write_text(json.dumps(meta, indent=2, sort_keys=True))

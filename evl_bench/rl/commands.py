@@ -46,7 +46,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--out", required=True, help="folder for policy.zip, rl_meta.json, backbone.pt, curves.csv"
     )
     e.add_argument("--full-precision", action="store_true", help="store float32 (default: float16)")
-    e.add_argument("--name", help="agent name its results are filed under (default rl-<variant>-<k steps>k)")
+    e.add_argument(
+        "--name", help="agent name its results are filed under (default rl-<variant>[-<path>]-<k steps>k)"
+    )
     e.set_defaults(func=_export_rl)
 
     c = subparsers.add_parser("rl-curves", help="learning curves of a train-rl run (summary + PNG)")
