@@ -1,0 +1,37 @@
+"""scripts/pending_chunks.py: run_results.sh's plan, cut down to the chunks with episodes left."""
+
+import importlib.util
+from pathlib import Path
+
+from evl_bench.env import get_task
+from evl_bench.runner.records import append, results_path
+from tests.test_records import rec
+
+_SPEC = importlib.util.spec_from_file_location(
+    "pending_chunks", Path(__file__).parents[1] / "scripts" / "pending_chunks.py"
+)
+pending_chunks = importlib.util.module_from_spec(_SPEC)
+_SPEC.loader.exec_module(pending_chunks)
+
+FS = "evl/FixedSteps-v0"
+
+
+def test_only_chunks_with_missing_episodes_stay_in_order(tmp_path):
+    h = get_task(FS).spec_hash()
+    path = results_path(tmp_path, FS, "bounce", "val")
+    for e in (0, 1, 2, 3, 5):
+        append(path, rec(e, agent="bounce", task_hash=h))
+    append(path, rec(6, agent="bounce", task_hash=h, status="error", error="boom"))  # resume skips it too
+    plan = [
+        f"{FS} val bounce 0-3",
+        f"{FS} val bounce 4-5",
+        f"{FS} val bounce 5-6",
+        f"{FS} val rotate 0-3",
+        "",
+    ]
+    assert pending_chunks.pending(plan, str(tmp_path)) == [f"{FS} val bounce 4-5", f"{FS} val rotate 0-3"]
+
+
+def test_a_file_of_another_task_version_is_left_to_the_runner(tmp_path):
+    append(results_path(tmp_path, FS, "bounce", "val"), rec(0, agent="bounce", task_hash="old"))
+    assert pending_chunks.pending([f"{FS} val bounce 0-0"], str(tmp_path)) == [f"{FS} val bounce 0-0"]
