@@ -4,8 +4,9 @@
         [--episodes 0-11]
 
 With ``--split val`` a third part sets the perception strategies of the space filler and bounce
-(threshold, random perception) beside the paper's Tables 4 and 5 (val, 256 steps), with the paired
-difference random minus threshold; ``--agents`` and ``--exclude`` do not apply to it.
+(threshold, random perception, and learnt perception where an ``rl-learnt-perception-<base>-<k>k``
+export has results) beside the paper's Tables 4 and 5 (val, 256 steps), with the paired differences
+to threshold; ``--agents`` and ``--exclude`` do not apply to it.
 
 Ours: means over the committed result files, restricted to the episodes that every agent with results
 has finished (so the rows compare like with like while a split is unfinished; ``--all`` drops that;
@@ -18,6 +19,8 @@ Matterport3D test scenes. Orderings are printed for both, since magnitudes are n
 from __future__ import annotations
 
 import argparse
+import re
+from collections.abc import Iterable
 from typing import Any
 
 from evl_bench.scoring.commands import keep_episodes, registry_task_hash
@@ -48,36 +51,44 @@ PAPER_PERCEPTION = {
 PERCEPTION_TASK = "evl/FixedSteps-v0"
 
 
-def strategy_agent(base: str, strategy: str) -> str | None:
-    """Our agent for a movement policy with a perception strategy (``baselines.perception``
-    names them); None for learnt perception, an RL export that has not been trained here."""
-    return {"threshold": base, "random": f"{base}-random-perception"}.get(strategy)
+def strategy_agent(base: str, strategy: str, agents: Iterable[str] = ()) -> str | None:
+    """Our agent for a movement policy with a perception strategy: ``baselines.perception`` names the
+    threshold and random ones; learnt perception is an RL export of the ``learnt_perception`` variant
+    trained on ``base``'s path (``rl-learnt-perception-<base>-<k>k``, see ``evl-bench export-rl``):
+    the most trained one among ``agents``, sampled before argmax at equal training. None if absent."""
+    if strategy != "learnt":
+        return {"threshold": base, "random": f"{base}-random-perception"}.get(strategy)
+    pattern = re.compile(rf"rl-learnt-perception-{re.escape(base)}-(\d+)k(-sampled)?")
+    found = [(int(m[1]), m[2] is not None, a) for a in agents if (m := pattern.fullmatch(a))]
+    return max(found)[2] if found else None
 
 
 def perception_rows(
     records: list[dict[str, Any]], base: str, common_only: bool = True
-) -> tuple[list[tuple[str, str, list[dict[str, Any]]]], PairedDifference | None]:
+) -> tuple[list[tuple[str, str, list[dict[str, Any]]]], dict[str, PairedDifference]]:
     """(strategy, agent, records) for ``base``'s perception strategies in the paper's order, over
     the episodes that all of them with results finished (``common_only``), and the paired mIoU
-    difference random minus threshold (None unless both have results)."""
+    differences learnt / random minus threshold (only those whose two agents have results)."""
     ours = by_agent([r for r in records if r["task_id"] == PERCEPTION_TASK and r["status"] == "ok"])
     rows = []
     for strategy in PAPER_PERCEPTION[base]:
-        agent = strategy_agent(base, strategy)
+        agent = strategy_agent(base, strategy, ours)
         rows.append((strategy, agent or "-", list(ours.get(agent, [])) if agent else []))
     if common_only:
         restricted, _ = on_common_episodes([rs for _, _, rs in rows])
         rows = [(s, a, rs) for (s, a, _), rs in zip(rows, restricted, strict=True)]
     by_strategy = {s: {r["episode"]: r["metrics"]["miou"] for r in rs} for s, _, rs in rows}
-    diff: PairedDifference | None = None
-    if by_strategy["threshold"] and by_strategy["random"]:
-        diff = paired_difference(by_strategy["random"], by_strategy["threshold"])
-    return rows, diff
+    diffs = {
+        s: paired_difference(by_strategy[s], by_strategy["threshold"])
+        for s in ("learnt", "random")
+        if by_strategy["threshold"] and by_strategy[s]
+    }
+    return rows, diffs
 
 
 def print_perception(records: list[dict[str, Any]], split: str, common_only: bool) -> None:
     for table, base in ((4, "space-filler"), (5, "bounce")):
-        rows, diff = perception_rows(records, base, common_only)
+        rows, diffs = perception_rows(records, base, common_only)
         print(
             f"\n### {base}: perception strategies, {PERCEPTION_TASK} ({split}) vs the paper's Table {table}\n"
         )
@@ -89,13 +100,18 @@ def print_perception(records: list[dict[str, Any]], split: str, common_only: boo
             pv = PAPER_PERCEPTION[base][strategy]
             cells = row_cells(rs, ("miou", "acc"), ("n_annotations", "n_collects"))
             print(f"| {strategy} | {agent} | {cells} | {pv[0]:.3f} | {pv[1]:.3f} | {pv[2]} | {pv[3]} |")
-        if diff is not None:
+        for strategy, diff in diffs.items():
             d = diff.diff
+            paper = PAPER_PERCEPTION[base][strategy][0] - PAPER_PERCEPTION[base]["threshold"][0]
             print(
-                f"\nrandom minus threshold, mIoU, paired over {diff.n_pairs} episodes: "
-                f"{d.value:+.3f} [{d.lo:+.3f}, {d.hi:+.3f}] (95 % bootstrap); paper {PAPER_PERCEPTION[base]['random'][0] - PAPER_PERCEPTION[base]['threshold'][0]:+.3f}"
+                f"\n{strategy} minus threshold, mIoU, paired over {diff.n_pairs} episodes: "
+                f"{d.value:+.3f} [{d.lo:+.3f}, {d.hi:+.3f}] (95 % bootstrap); paper {paper:+.3f}"
             )
-        print("Learnt perception is an RL export (variant learnt_perception) that is not trained here.")
+        if "learnt" not in diffs and all(a == "-" for s, a, _ in rows if s == "learnt"):
+            print(
+                f"Learnt perception is an RL export (variant learnt_perception on {base}'s path, "
+                f"rl-learnt-perception-{base}-<k>k) that has no results here."
+            )
 
 
 def paper_method(agent: str) -> str:
