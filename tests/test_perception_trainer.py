@@ -167,3 +167,64 @@ def test_bad_input_errors():
         seg.add_and_refine(*_scene(1, size=24))
     with pytest.raises(RuntimeError, match="at least one"):
         OnlineSegmenter(TINY, seed=0, device="cpu").refine()
+
+
+def _weights(seg: OnlineSegmenter) -> dict[str, torch.Tensor]:
+    return {k: v.clone() for k, v in seg.net.state_dict().items()}
+
+
+def test_a_diverging_refinement_is_undone_and_the_next_one_starts_from_before_it():
+    seg = OnlineSegmenter(dataclasses.replace(TINY, max_iters=50, acc_stop=1.1), seed=0, device="cpu")
+    first = seg.add_and_refine(*_scene(0))  # lr 0.01: finite
+    assert not first.diverged and np.isfinite(first.loss)
+    before, momentum = _weights(seg), seg.optimizer.state_dict()["state"][0]["momentum_buffer"].clone()
+    for group in seg.optimizer.param_groups:
+        group["lr"] = 1e6  # certain to blow up within a few iterations
+    blown = seg.add_and_refine(*_scene(1))
+    assert blown.diverged and 1 < blown.iterations < 50 and np.isnan(blown.loss)
+    after = _weights(seg)
+    assert all(torch.equal(before[k], after[k]) for k in before)  # back to the weights before it
+    assert torch.equal(seg.optimizer.state_dict()["state"][0]["momentum_buffer"], momentum)
+    assert seg.num_samples == 2  # the pair stays in the training set
+    pred = seg.predict(np.stack([_scene(0)[0]]))
+    assert (pred[0] == _scene(0)[1]).mean() > 0.5  # still the network of the first refinement
+    for group in seg.optimizer.param_groups:
+        group["lr"] = 0.01
+    again = seg.add_and_refine(*_scene(2))
+    assert not again.diverged and np.isfinite(again.loss) and again.iterations == 50
+
+
+def test_the_guard_changes_nothing_while_the_loss_is_finite(monkeypatch):
+    """The same seed and pairs give the same weights with the guard's checkpoint and check as without
+    them (an unguarded copy of the loop, as before the guard)."""
+
+    def unguarded(self):
+        p = self.preset
+        h, w = self._images[0].shape[-2:]
+        crop = max(1, round(p.crop_fraction * min(h, w)))
+        iters = 0
+        while iters < p.max_iters:
+            idx = sample_batch_indices(self.rng, self.num_samples, p.batch_size)
+            theta = torch.from_numpy(crop_scale_theta(self.rng, len(idx), h, w, crop, p.scale_range))
+            imgs = torch.stack([self._images[i] for i in idx])
+            labs = torch.stack([self._labels[i] for i in idx])
+            x, y = trainer_mod.augment(imgs, labs, theta, crop)
+            loss, correct, count = labelled_cross_entropy(self.net(x), y)
+            iters += 1
+            if count == 0:
+                continue
+            self.optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            self.optimizer.step()
+            if correct / count > p.acc_stop:
+                break
+
+    def run(refine) -> dict[str, torch.Tensor]:
+        seg = OnlineSegmenter(dataclasses.replace(TINY, max_iters=30), seed=3, device="cpu")
+        for i in range(4):
+            seg.add(*_scene(i))
+            refine(seg)
+        return _weights(seg)
+
+    guarded, plain = run(OnlineSegmenter.refine), run(unguarded)
+    assert all(torch.equal(guarded[k], plain[k]) for k in guarded)

@@ -202,6 +202,7 @@ class Episode:
             stats = self._segmenter.add_and_refine(image, labels)
         self.timing["refine_iterations"] += stats.iterations
         self.timing["refinements"] += 1
+        self.timing["diverged_refinements"] += int(stats.diverged)  # undone by the trainer's guard
 
     def _evaluate(self) -> dict[str, float]:
         with self.timed("evaluate"):

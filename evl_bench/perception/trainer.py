@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from dataclasses import dataclass
@@ -23,6 +24,7 @@ class RefineStats:
     final_batch_acc: float  # nan when the last mini-batch had no labelled pixel
     loss: float
     seconds: float
+    diverged: bool = False  # the loss went non-finite: the refinement was undone (see ``refine``)
 
 
 def sample_batch_indices(rng: np.random.Generator, num_samples: int, batch_size: int) -> np.ndarray:
@@ -142,14 +144,23 @@ class OnlineSegmenter:
         return self.refine()
 
     def refine(self) -> RefineStats:
-        """Refine on the current training set (the latest pair is in every mini-batch)."""
+        """Refine on the current training set (the latest pair is in every mini-batch).
+
+        Divergence guard: SGD at the paper's lr 0.01 with momentum 0.9 sometimes blows up (measured:
+        gradient norms 1-3, then 84, 863, ... 1e6, inf, and a NaN loss within ~20 iterations), and a
+        network with NaN weights predicts one class everywhere for the rest of the episode. When the
+        loss is not finite, the weights and the optimizer state go back to what they were when this
+        refinement started and the refinement ends (``diverged=True``): the pair stays in the training
+        set, and the network keeps what it had learnt before it. A refinement whose loss stays finite
+        runs exactly as without the guard (same iterations, same weights)."""
         p, start = self.preset, time.perf_counter()
         if not self._images:
             raise RuntimeError("refine() needs at least one training pair; call add_and_refine first")
-        iters, acc, loss_value = 0, math.nan, math.nan
+        iters, acc, loss_value, diverged = 0, math.nan, math.nan, False
         if sum(self._labelled) > 0:  # otherwise there is nothing to learn from
             h, w = self._images[0].shape[-2:]
             crop = max(1, round(p.crop_fraction * min(h, w)))
+            before = self._checkpoint()
             self.net.train()
             while iters < p.max_iters:
                 idx = sample_batch_indices(self.rng, self.num_samples, p.batch_size)
@@ -161,15 +172,29 @@ class OnlineSegmenter:
                 iters += 1
                 if count == 0:  # the crops caught no labelled pixel: nothing to step on
                     continue
+                if not math.isfinite(float(loss.detach())):
+                    self._restore(before)
+                    acc, loss_value, diverged = math.nan, math.nan, True
+                    break
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 self.optimizer.step()
                 acc, loss_value = correct / count, float(loss.detach())
                 if acc > p.acc_stop:
                     break
-        stats = RefineStats(iters, acc, loss_value, time.perf_counter() - start)
+        stats = RefineStats(iters, acc, loss_value, time.perf_counter() - start, diverged)
         self.history.append(stats)
         return stats
+
+    def _checkpoint(self) -> tuple[dict[str, torch.Tensor], dict]:
+        """Copies of the weights and the optimizer state (momentum buffers), for ``_restore``."""
+        weights = {k: v.detach().clone() for k, v in self.net.state_dict().items()}
+        return weights, copy.deepcopy(self.optimizer.state_dict())
+
+    def _restore(self, checkpoint: tuple[dict[str, torch.Tensor], dict]) -> None:
+        weights, optimizer = checkpoint
+        self.net.load_state_dict(weights)
+        self.optimizer.load_state_dict(optimizer)
 
     @torch.no_grad()
     def predict(self, images: np.ndarray, chunk: int = 64) -> np.ndarray:
