@@ -192,6 +192,27 @@ def test_kill_mid_run_then_resume_equals_an_uninterrupted_run(tmp_path):
     assert identities(path) == identities(whole.path)
 
 
+def test_a_dead_worker_process_is_a_clear_error_and_keeps_what_finished(tmp_path, monkeypatch):
+    from concurrent.futures.process import BrokenProcessPool
+
+    from evl_bench.runner import local
+
+    real = local.run_local
+
+    def dies_after_one(job, items, on_record, *args, **kw):
+        real(job, items[:1], on_record, 1, None)  # one episode finishes, then the pool breaks
+        raise BrokenProcessPool("A process in the process pool was terminated abruptly")
+
+    monkeypatch.setattr(local, "run_local", dies_after_one)
+    with pytest.raises(RunError, match=r"worker process died .* the 1 that finished .* --resume"):
+        run(config(tmp_path, workers=2))
+    path = records.results_path(tmp_path, TASK, "good", "val")
+    assert sorted(identities(path)) == [0]
+    monkeypatch.setattr(local, "run_local", real)
+    resumed = run(config(tmp_path, resume=True))
+    assert resumed.n_skipped == 1 and resumed.n_ok > 0
+
+
 def _wait_gone(pid: int, seconds: float = 30) -> None:
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
@@ -234,3 +255,20 @@ def test_ray_backend_matches_local(tmp_path, monkeypatch):
         on_ray = run(config(tmp_path / "ray", episodes="0-3", backend="ray", workers=1, ray_temp_dir=ray_tmp))
     assert on_ray.n_ok == 4
     assert identities(on_ray.path) == identities(local.path)
+
+
+def test_records_say_how_many_torch_threads_computed_the_episode(tmp_path):
+    import torch  # the real env's perception imports it; the fake env does not
+
+    path = run(config(tmp_path, episodes="0")).path
+    (d,) = [json.loads(line) for line in path.read_text().splitlines()]
+    assert d["timing"]["torch_threads"] == torch.get_num_threads() >= 1
+    assert "timing" not in records.identity_view(d)  # provenance, like the other timing fields
+
+
+def test_records_name_the_cpu_and_the_flow_library():
+    from evl_bench.runner.episode import cpu_fingerprint, package_versions
+
+    v = package_versions()
+    assert v["cpu"] == cpu_fingerprint() and v["cpu"]
+    assert v["opencv-python-headless"] != "not installed"  # DIS flow decides Collect's labels

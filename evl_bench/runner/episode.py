@@ -14,10 +14,12 @@ import hashlib
 import importlib
 import importlib.metadata
 import platform
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import datetime, timezone
+from pathlib import Path
 from typing import Any
 
 from evl_bench.agents.isolation import AgentError, AgentFailure, AgentProcess
@@ -25,7 +27,7 @@ from evl_bench.agents.plugins import AgentRef
 from evl_bench.runner.records import EpisodeRecord
 
 DEFAULT_ENV_MODULE = "evl_bench.env"
-_VERSIONED = ("evl-bench", "numpy", "torch", "sapien", "gymnasium")
+_VERSIONED = ("evl-bench", "numpy", "torch", "sapien", "gymnasium", "opencv-python-headless")
 
 #: ``on_step(episode, step)``: called after every environment step (for progress displays).
 StepCallback = Callable[[int, int], None]
@@ -53,9 +55,25 @@ def episode_seed(task_id: str, split: str, episode: int) -> int:
     return int(hashlib.sha256(f"{task_id}|{split}|{episode}".encode()).hexdigest()[:8], 16)
 
 
+def cpu_fingerprint() -> str:
+    """The CPU model and a hash of its feature flags (Linux), else the platform's machine name.
+
+    Float results (the online refinement; llvmpipe's JIT-compiled rendering) may depend on the
+    instruction set the host offers, so a record says which CPU it came from."""
+    try:
+        info = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return platform.processor() or platform.machine()
+    fields = dict(
+        (k.strip(), v.strip()) for k, _, v in (line.partition(":") for line in info.splitlines()) if v
+    )
+    flags = hashlib.sha256(fields.get("flags", "").encode()).hexdigest()[:8]
+    return f"{fields.get('model name', platform.machine())} (flags {flags})"
+
+
 @functools.cache
 def _versions() -> tuple[tuple[str, str], ...]:
-    out = {"python": platform.python_version()}
+    out = {"python": platform.python_version(), "cpu": cpu_fingerprint()}
     for name in _VERSIONED:
         try:
             out[name] = importlib.metadata.version(name)
@@ -65,7 +83,7 @@ def _versions() -> tuple[tuple[str, str], ...]:
 
 
 def package_versions() -> dict[str, str]:
-    """Versions of Python and of the packages that decide an episode's outcome."""
+    """Versions of Python and of the packages that decide an episode's outcome, and the CPU."""
     return dict(_versions())
 
 
@@ -117,9 +135,16 @@ def run_episode(
     finally:
         env.close()
     record.wall_time_s = time.perf_counter() - started
-    record.timing = {**record.timing, "agent_s": agent_s}
+    record.timing = {**record.timing, "agent_s": agent_s, **_torch_threads()}
     record.created = datetime.now(timezone.utc).isoformat(timespec="seconds")
     return record
+
+
+def _torch_threads() -> dict[str, float]:
+    """The CPU threads torch computed the episode with, when the env uses torch: the online
+    refinement's results depend on it (float sums in another order; see docs/submitting.md)."""
+    torch = sys.modules.get("torch")  # imported by the env's perception, never by the runner
+    return {"torch_threads": float(torch.get_num_threads())} if torch is not None else {}
 
 
 def _fill_from_summary(record: EpisodeRecord, info: dict[str, Any]) -> None:

@@ -17,7 +17,7 @@ Fields (``schema_version`` 1):
 - ``privileged``: the privileged information the agent used.
 - ``wall_time_s``, ``timing`` (seconds per component), ``created``: timing fields, excluded from
   identity comparisons (``identity_view``).
-- ``versions``: package versions.
+- ``versions``: Python and package versions, and ``cpu`` (model and a hash of its feature flags).
 """
 
 from __future__ import annotations

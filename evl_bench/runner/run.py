@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import re
 import time
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -186,6 +187,13 @@ def run(config: RunConfig, console: Any = None) -> RunSummary:
             from evl_bench.runner.local import run_local
 
             worker = EpisodeWorker(job, agent=agent)
-            run_local(job, items, on_record, config.workers, progress.step, worker=worker)
+            try:
+                run_local(job, items, on_record, config.workers, progress.step, worker=worker)
+            except BrokenProcessPool:
+                raise RunError(
+                    "a worker process died (killed, or out of memory) while running episodes; the "
+                    f"{summary.n_ok + summary.n_error} that finished in this run are saved in {path}; "
+                    "rerun with --resume to run the rest"
+                ) from None
     summary.seconds = time.perf_counter() - started
     return summary
