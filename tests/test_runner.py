@@ -260,10 +260,18 @@ def test_ray_backend_matches_local(tmp_path, monkeypatch):
 def test_records_say_how_many_torch_threads_computed_the_episode(tmp_path):
     import torch  # the real env's perception imports it; the fake env does not
 
+    from evl_bench.runner.local import threads_per_worker
+
+    before = torch.get_num_threads()
     path = run(config(tmp_path, episodes="0")).path
     (d,) = [json.loads(line) for line in path.read_text().splitlines()]
-    assert d["timing"]["torch_threads"] == torch.get_num_threads() >= 1
+    assert d["timing"]["torch_threads"] == threads_per_worker(1) >= 1
     assert "timing" not in records.identity_view(d)  # provenance, like the other timing fields
+    # one episode left of a 2-worker run computes here, with a pool worker's share of the cores
+    path = run(config(tmp_path / "w2", episodes="1", workers=2)).path
+    (d,) = [json.loads(line) for line in path.read_text().splitlines()]
+    assert d["timing"]["torch_threads"] == threads_per_worker(2)
+    assert torch.get_num_threads() == before  # the caller's setting is put back
 
 
 def test_records_name_the_cpu_and_the_flow_library():
