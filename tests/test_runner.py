@@ -274,6 +274,15 @@ def test_records_say_how_many_torch_threads_computed_the_episode(tmp_path):
     assert torch.get_num_threads() == before  # the caller's setting is put back
 
 
+def test_an_omp_num_threads_of_the_user_wins(monkeypatch):
+    from evl_bench.runner.local import threads_per_worker
+
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")
+    assert threads_per_worker(1) == threads_per_worker(8) == 3
+    monkeypatch.setenv("OMP_NUM_THREADS", "junk")
+    assert threads_per_worker(1) == max(1, os.cpu_count() or 1)
+
+
 def test_records_name_the_cpu_and_the_flow_library():
     from evl_bench.runner.episode import cpu_fingerprint, package_versions
 

@@ -79,7 +79,11 @@ def run_local(
 def threads_per_worker(workers: int) -> int:
     """CPU threads each worker's torch/OpenMP may use: the cores shared out, at least one.
 
-    More threads than cores make OpenMP's spinning threads fight, which slows training tenfold."""
+    More threads than cores make OpenMP's spinning threads fight, which slows training tenfold.
+    An ``OMP_NUM_THREADS`` set by the user wins."""
+    asked = os.environ.get("OMP_NUM_THREADS", "")
+    if asked.isdigit() and int(asked) >= 1:
+        return int(asked)
     return max(1, (os.cpu_count() or 1) // max(1, workers))
 
 
