@@ -172,14 +172,15 @@ class OnlineSegmenter:
                 iters += 1
                 if count == 0:  # the crops caught no labelled pixel: nothing to step on
                     continue
-                if not math.isfinite(float(loss.detach())):
+                value = float(loss.detach())  # this mini-batch's loss, before its step
+                if not math.isfinite(value):
                     self._restore(before)
                     acc, loss_value, diverged = math.nan, math.nan, True
                     break
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 self.optimizer.step()
-                acc, loss_value = correct / count, float(loss.detach())
+                acc, loss_value = correct / count, value
                 if acc > p.acc_stop:
                     break
         stats = RefineStats(iters, acc, loss_value, time.perf_counter() - start, diverged)
