@@ -147,7 +147,7 @@ class OnlineSegmenter:
         """Refine on the current training set (the latest pair is in every mini-batch).
 
         Divergence guard: SGD at the paper's lr 0.01 with momentum 0.9 sometimes blows up (measured:
-        gradient norms 1-3, then 84, 863, ... 1e6, inf, and a NaN loss within ~20 iterations), and a
+        gradient norms 1-3, then 12, 85, 863, ..., 1e6, inf, and a NaN loss within ~20 iterations), and a
         network with NaN weights predicts one class everywhere for the rest of the episode. When the
         loss is not finite, the weights and the optimizer state go back to what they were when this
         refinement started and the refinement ends (``diverged=True``): the pair stays in the training
