@@ -14,6 +14,7 @@ finished chunk (~10 s each here).
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 
 from evl_bench.env import get_task
@@ -23,17 +24,25 @@ from evl_bench.runner.run import parse_episodes
 
 def pending(lines: list[str], results: str) -> list[str]:
     """The lines of ``lines`` whose chunk is not finished in ``results``."""
+
+    @functools.cache
+    def finished(task_id: str, agent: str, split: str) -> frozenset[tuple[str, int]]:
+        """Each results file is read once, however many chunks of it the plan has."""
+        try:
+            return frozenset(
+                finished_keys(results_path(results, task_id, agent, split), get_task(task_id).spec_hash())
+            )
+        except RecordError:
+            return frozenset()  # let `evl-bench run` report the problem
+
     out = []
     for line in lines:
         if not line.strip():
             continue
         task_id, split, agent, chunk = line.split()
-        task = get_task(task_id)
-        try:
-            done = finished_keys(results_path(results, task_id, agent, split), task.spec_hash())
-        except RecordError:
-            done = set()  # let `evl-bench run` report the problem
-        if any((split, e) not in done for e in parse_episodes(chunk, task.num_episodes(split))):
+        done = finished(task_id, agent, split)
+        episodes = parse_episodes(chunk, get_task(task_id).num_episodes(split))
+        if any((split, e) not in done for e in episodes):
             out.append(line.strip())
     return out
 

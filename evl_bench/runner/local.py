@@ -7,12 +7,13 @@ which alone writes the results file.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
 import signal
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from queue import Empty
 from typing import Any
@@ -45,12 +46,11 @@ def run_local(
         raise ValueError(f"workers must be at least 1, got {workers}")
     if workers == 1 or len(episodes) <= 1:
         worker = worker or EpisodeWorker(job)
-        restore = _limit_threads(threads_per_worker(workers))  # as a pool worker would have
         try:
-            for split, episode in episodes:
-                on_record(worker.run(split, episode, on_step))
+            with _limited_threads(threads_per_worker(workers)):  # as a pool worker would have
+                for split, episode in episodes:
+                    on_record(worker.run(split, episode, on_step))
         finally:
-            restore()
             worker.close()
         return
     if worker is not None:
@@ -87,26 +87,26 @@ def threads_per_worker(workers: int) -> int:
     return max(1, (os.cpu_count() or 1) // max(1, workers))
 
 
-def _limit_threads(threads: int) -> Callable[[], None]:
+@contextlib.contextmanager
+def _limited_threads(threads: int) -> Iterator[None]:
     """Compute this process's episodes with ``threads`` torch threads, as a pool worker does, so that
     an episode's numbers do not depend on whether it ran alone (a resumed chunk with one episode
-    left) or in a pool. Returns the function that puts the previous setting back."""
+    left) or in a pool; the previous setting is put back afterwards."""
     torch = sys.modules.get("torch")  # imported by the env; the runner never imports it
-    before = torch.get_num_threads() if torch is not None else None
     env_before = os.environ.get("OMP_NUM_THREADS")
     os.environ["OMP_NUM_THREADS"] = str(threads)  # for a torch imported later, and agent processes
+    before = torch.get_num_threads() if torch is not None else None
     if torch is not None:
         torch.set_num_threads(threads)
-
-    def restore() -> None:
+    try:
+        yield
+    finally:
         if env_before is None:
             os.environ.pop("OMP_NUM_THREADS", None)
         else:
             os.environ["OMP_NUM_THREADS"] = env_before
-        if torch is not None and before is not None:
+        if torch is not None:
             torch.set_num_threads(before)
-
-    return restore
 
 
 def _init_worker(job: Job, queue: Any, threads: int) -> None:
