@@ -288,4 +288,22 @@ def test_records_name_the_cpu_and_the_flow_library():
 
     v = package_versions()
     assert v["cpu"] == cpu_fingerprint() and v["cpu"]
+    if Path("/sys/devices/system/cpu/cpu0/cache").is_dir():
+        assert v["cpu_caches"].startswith("L1") and "L2 " in v["cpu_caches"]
     assert v["opencv-python-headless"] != "not installed"  # DIS flow decides Collect's labels
+
+
+def test_records_name_a_onednn_isa_cap_only_where_one_is_set(monkeypatch):
+    from evl_bench.runner import episode
+
+    monkeypatch.delenv("ONEDNN_MAX_CPU_ISA", raising=False)
+    monkeypatch.delenv("DNNL_MAX_CPU_ISA", raising=False)
+    episode._versions.cache_clear()
+    assert not any("isa" in k for k in episode.package_versions())
+    monkeypatch.setenv("ONEDNN_MAX_CPU_ISA", "AVX2")
+    episode._versions.cache_clear()
+    try:
+        assert episode.package_versions()["onednn_max_cpu_isa"] == "AVX2"
+    finally:
+        monkeypatch.delenv("ONEDNN_MAX_CPU_ISA")
+        episode._versions.cache_clear()

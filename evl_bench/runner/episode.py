@@ -13,6 +13,7 @@ import functools
 import hashlib
 import importlib
 import importlib.metadata
+import os
 import platform
 import sys
 import time
@@ -28,6 +29,9 @@ from evl_bench.runner.records import EpisodeRecord
 
 DEFAULT_ENV_MODULE = "evl_bench.env"
 _VERSIONED = ("evl-bench", "numpy", "torch", "sapien", "gymnasium", "opencv-python-headless")
+# Caps on the instruction set that oneDNN (torch's CPU convolutions) may use; the network's floats
+# depend on it (docs/submitting.md), so a record that ran under a cap says so.
+_ISA_CAPS = ("ONEDNN_MAX_CPU_ISA", "DNNL_MAX_CPU_ISA")
 
 #: ``on_step(episode, step)``: called after every environment step (for progress displays).
 StepCallback = Callable[[int, int], None]
@@ -71,9 +75,25 @@ def cpu_fingerprint() -> str:
     return f"{fields.get('model name', platform.machine())} (flags {flags})"
 
 
+def cpu_caches() -> str:
+    """The cache sizes the OS reports for CPU 0 (Linux sysfs), e.g. ``L1d 48K, L1i 64K, L2 2048K,
+    L3 491520K``; empty where unknown. oneDNN sizes its convolution blocking by them, and a VM's
+    reported caches may change where its model name and feature flags do not."""
+    suffix = {"Data": "d", "Instruction": "i"}
+    out = []
+    for d in sorted(Path("/sys/devices/system/cpu/cpu0/cache").glob("index*")):
+        try:
+            level, kind, size = ((d / f).read_text().strip() for f in ("level", "type", "size"))
+        except OSError:
+            continue
+        out.append(f"L{level}{suffix.get(kind, '')} {size}")
+    return ", ".join(out)
+
+
 @functools.cache
 def _versions() -> tuple[tuple[str, str], ...]:
-    out = {"python": platform.python_version(), "cpu": cpu_fingerprint()}
+    out = {"python": platform.python_version(), "cpu": cpu_fingerprint(), "cpu_caches": cpu_caches()}
+    out.update({name.lower(): os.environ[name] for name in _ISA_CAPS if os.environ.get(name)})
     for name in _VERSIONED:
         try:
             out[name] = importlib.metadata.version(name)
@@ -83,7 +103,8 @@ def _versions() -> tuple[tuple[str, str], ...]:
 
 
 def package_versions() -> dict[str, str]:
-    """Versions of Python and of the packages that decide an episode's outcome, and the CPU."""
+    """Versions of Python and of the packages that decide an episode's outcome, the CPU and its
+    caches, and oneDNN's instruction-set cap (``onednn_max_cpu_isa``) where one is set."""
     return dict(_versions())
 
 

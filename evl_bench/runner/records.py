@@ -17,7 +17,8 @@ Fields (``schema_version`` 1):
 - ``privileged``: the privileged information the agent used.
 - ``wall_time_s``, ``timing`` (seconds per component), ``created``: timing fields, excluded from
   identity comparisons (``identity_view``).
-- ``versions``: Python and package versions, and ``cpu`` (model and a hash of its feature flags).
+- ``versions``: Python and package versions, ``cpu`` (model and a hash of its feature flags),
+  ``cpu_caches`` and, where set, ``onednn_max_cpu_isa`` (what decides the network's float results).
 """
 
 from __future__ import annotations
