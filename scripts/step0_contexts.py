@@ -120,7 +120,12 @@ def main() -> int:
             same += verdict == "same"
             shown = "" if m is None else f"  committed majority {m[0]:.6f} ({m[1]} of {m[2]} records)"
             print(f"{task_id} {split} {e}: here {v:.6f}{shown}  {verdict}")
-        print(f"{same} of {len(episodes)} episodes give the committed majority's step-0 here")
+        import torch
+
+        threads = args.threads or torch.get_num_threads()
+        print(
+            f"{same} of {len(episodes)} episodes give the committed majority's step-0 here ({threads} torch threads)"
+        )
         return 0
     print(f"{'task':20} {'split':5} {'agent':34} {'records':>7} {'= majority':>10} {'alone':>5}")
     for task_id, split, agent, n, agree, alone in agreement(records):
