@@ -38,14 +38,26 @@ def step0(record: dict[str, Any]) -> float | None:
     return round(float(curve[0]["miou"]), 6)
 
 
-def majorities(records: list[dict[str, Any]]) -> dict[EpisodeKey, tuple[float, int, int]]:
-    """Per episode: the most common step-0 score, how many records have it, and how many there are.
-    A tie goes to the smaller score, so that the answer does not depend on the file order."""
-    values: dict[EpisodeKey, list[float]] = defaultdict(list)
+def _step0s(records: list[dict[str, Any]]) -> list[tuple[EpisodeKey, str, float]]:
+    """(episode, agent, step-0 score) of each record that has a step 0."""
+    out = []
     for r in records:
         v = step0(r)
         if v is not None:
-            values[(r["task_id"], r["split"], int(r["episode"]))].append(v)
+            out.append(((r["task_id"], r["split"], int(r["episode"])), r["agent"], v))
+    return out
+
+
+def majorities(records: list[dict[str, Any]]) -> dict[EpisodeKey, tuple[float, int, int]]:
+    """Per episode: the most common step-0 score, how many records have it, and how many there are.
+    A tie goes to the smaller score, so that the answer does not depend on the file order."""
+    return _majorities(_step0s(records))
+
+
+def _majorities(scored: list[tuple[EpisodeKey, str, float]]) -> dict[EpisodeKey, tuple[float, int, int]]:
+    values: dict[EpisodeKey, list[float]] = defaultdict(list)
+    for key, _, v in scored:
+        values[key].append(v)
     out = {}
     for key, vs in values.items():
         counts = Counter(vs)
@@ -57,14 +69,11 @@ def majorities(records: list[dict[str, Any]]) -> dict[EpisodeKey, tuple[float, i
 def agreement(records: list[dict[str, Any]]) -> list[tuple[str, str, str, int, int, int]]:
     """Per (task, split, agent): records with a step-0, those equal to their episode's majority, and
     those whose episode has only this one record (nothing to compare with)."""
-    maj = majorities(records)
+    scored = _step0s(records)
+    maj = _majorities(scored)
     rows: dict[tuple[str, str, str], list[int]] = defaultdict(lambda: [0, 0, 0])
-    for r in records:
-        v = step0(r)
-        if v is None:
-            continue
-        key = (r["task_id"], r["split"], int(r["episode"]))
-        row = rows[(r["task_id"], r["split"], r["agent"])]
+    for key, agent, v in scored:
+        row = rows[(key[0], key[1], agent)]
         row[0] += 1
         row[1] += v == maj[key][0]
         row[2] += maj[key][2] == 1
@@ -73,24 +82,24 @@ def agreement(records: list[dict[str, Any]]) -> list[tuple[str, str, str, int, i
 
 def here(task_id: str, split: str, episodes: list[int], threads: int | None) -> dict[int, float]:
     """This machine's step-0 mIoU of each episode."""
-    import torch
+    import contextlib
+
+    import torch  # noqa: F401  (imported first, so that limited_threads sets it and puts it back)
 
     import evl_bench.env as evl
     from evl_bench.env.actions import ROTATE_LEFT
+    from evl_bench.runner.local import limited_threads
 
-    before = torch.get_num_threads()
-    if threads:
-        torch.set_num_threads(threads)
     env = evl.make(task_id)
     out = {}
     try:
-        for e in episodes:
-            env.reset(options={"split": split, "episode": e})
-            _, _, _, _, info = env.step(ROTATE_LEFT)  # a move: the network is still the untrained one
-            out[e] = round(float(info["miou"]), 6)
+        with limited_threads(threads) if threads else contextlib.nullcontext():
+            for e in episodes:
+                env.reset(options={"split": split, "episode": e})
+                _, _, _, _, info = env.step(ROTATE_LEFT)  # a move: the network is still the untrained one
+                out[e] = round(float(info["miou"]), 6)
     finally:
         env.close()
-        torch.set_num_threads(before)
     return out
 
 

@@ -47,7 +47,7 @@ def run_local(
     if workers == 1 or len(episodes) <= 1:
         worker = worker or EpisodeWorker(job)
         try:
-            with _limited_threads(threads_per_worker(workers)):  # as a pool worker would have
+            with limited_threads(threads_per_worker(workers)):  # as a pool worker would have
                 for split, episode in episodes:
                     on_record(worker.run(split, episode, on_step))
         finally:
@@ -88,10 +88,10 @@ def threads_per_worker(workers: int) -> int:
 
 
 @contextlib.contextmanager
-def _limited_threads(threads: int) -> Iterator[None]:
-    """Compute this process's episodes with ``threads`` torch threads, as a pool worker does, so that
-    an episode's numbers do not depend on whether it ran alone (a resumed chunk with one episode
-    left) or in a pool; the previous setting is put back afterwards."""
+def limited_threads(threads: int) -> Iterator[None]:
+    """Compute in this process with ``threads`` torch threads, as a pool worker does, so that an
+    episode's numbers do not depend on whether it ran alone (a resumed chunk with one episode left)
+    or in a pool; the previous setting is put back afterwards."""
     torch = sys.modules.get("torch")  # imported by the env; the runner never imports it
     env_before = os.environ.get("OMP_NUM_THREADS")
     os.environ["OMP_NUM_THREADS"] = str(threads)  # for a torch imported later, and agent processes
