@@ -1,7 +1,8 @@
 """How much of what is scored did each agent label? A test of docs/baselines.md's ordering hypothesis.
 
     PYTHONPATH=. python benchmarks/coverage.py [--agents frontier space-filler bounce] \
-        [--task evl/FixedSteps-v0] [--split test] [--episodes 0-11]
+        [--task evl/FixedSteps-v0] [--split test] [--episodes 0-11] [--against bounce] \
+        [--from-log earlier-output.jsonl ...]
 
 Replays each agent's episodes exactly as the runner does (same agent process, seed and task), but
 with the segmentation network switched off: the baselines' actions depend only on P_t's unknown
@@ -12,8 +13,13 @@ episode). Per episode it measures, on 10 cm voxels of the house:
   annotated view (ground truth) or in the labelled pixels of a collected view (P_t);
 - ``ref_seen``: the same for every view the agent saw, labelled or not;
 - ``floor_m2``: floor area (10 cm cells) seen, and ``path_m``: distance walked.
-It prints one JSON line per episode and the means per agent. Cost: rendering and flow only
-(~10-20 s an episode here).
+It prints one JSON line per episode and the means per agent, then how coverage goes with the
+committed mIoU: Spearman over all agent-episodes, and with ``--against REF`` per other agent the
+paired (agent - REF) differences of ``ref_labelled`` and of mIoU (bootstrap over episodes,
+``evl_bench.scoring.stats``) and the Spearman correlation of the two differences episode by episode.
+``--from-log`` reads the per-episode lines of earlier runs (of the same task and split) instead of
+replaying, keeping those of ``--agents`` and ``--episodes``: the summary alone, in a second.
+Cost: rendering and flow only (~10-20 s a fixed-steps episode here, ~25-60 s a fixed-budget one).
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+from scipy import stats as scipy_stats
 
 import evl_bench.env as evl
 from evl_bench.agents.isolation import AgentProcess
@@ -31,6 +38,7 @@ from evl_bench.env.actions import ANNOTATE, COLLECT
 from evl_bench.env.episode import Episode
 from evl_bench.runner.episode import episode_seed
 from evl_bench.runner.run import parse_episodes
+from evl_bench.scoring import stats
 from evl_bench.taxonomy import UNKNOWN
 
 VOXEL_M = 0.1
@@ -109,13 +117,63 @@ def replay(agent_name: str, task_id: str, split: str, episode: int) -> dict:
     }
 
 
-def committed_counts(results: Path, task_id: str, agent: str, split: str) -> dict[int, tuple[int, int]]:
+def committed(results: Path, task_id: str, agent: str, split: str) -> dict[int, dict]:
+    """The committed records of one agent, by episode (empty when it has no results file)."""
     path = results / task_id.replace("/", "__") / agent / f"{split}.jsonl"
     out = {}
     if path.is_file():
         for line in path.read_text().splitlines():
-            r = json.loads(line)
-            out[r["episode"]] = (r["n_annotations"], r["n_collects"])
+            if line.strip():
+                r = json.loads(line)
+                out[r["episode"]] = r
+    return out
+
+
+def read_rows(paths: list[Path]) -> list[dict]:
+    """The per-episode lines of earlier runs' output (the means block and other lines are skipped)."""
+    rows = []
+    for path in paths:
+        for line in path.read_text().splitlines():
+            if line.startswith('{"agent"'):
+                rows.append(json.loads(line))
+    return rows
+
+
+def _spearman(x: list[float], y: list[float]) -> float:
+    return round(float(scipy_stats.spearmanr(x, y)[0]), 3) if len(x) > 2 else float("nan")
+
+
+def _estimate(pd: stats.PairedDifference) -> list[float]:
+    return [round(pd.diff.value, 3), round(pd.diff.lo, 3), round(pd.diff.hi, 3)]
+
+
+def summarise(rows: list[dict], miou: dict[tuple[str, int], float], against: str | None = None) -> dict:
+    """How labelled coverage goes with mIoU. ``rows``: per-episode replay rows; ``miou``: the committed
+    mIoU by (agent, episode). Pooled Spearman over every row with a committed mIoU; with ``against``,
+    per other agent the paired differences (agent - against) over the episodes both have."""
+    lab = {(r["agent"], r["episode"]): r["ref_labelled"] for r in rows}
+    keys = sorted(k for k in lab if k in miou)
+    out: dict = {
+        "pooled": {
+            "agent_episodes": len(keys),
+            "spearman_labelled_miou": _spearman([lab[k] for k in keys], [miou[k] for k in keys]),
+        }
+    }
+    if against is None:
+        return out
+    ref_eps = {e for a, e in keys if a == against}
+    for agent in sorted({a for a, _ in keys} - {against}):
+        eps = sorted(e for a, e in keys if a == agent and e in ref_eps)
+        d_lab = {e: lab[(agent, e)] - lab[(against, e)] for e in eps}
+        d_miou = {e: miou[(agent, e)] - miou[(against, e)] for e in eps}
+        zero = dict.fromkeys(eps, 0.0)
+        out[f"{agent} - {against}"] = {
+            "episodes": len(eps),
+            "ref_labelled": _estimate(stats.paired_difference(d_lab, zero)),
+            "miou": _estimate(stats.paired_difference(d_miou, zero)),
+            "labelled_higher_in": sum(v > 0 for v in d_lab.values()),
+            "spearman_of_differences": _spearman(list(d_lab.values()), list(d_miou.values())),
+        }
     return out
 
 
@@ -126,22 +184,38 @@ def main() -> None:
     ap.add_argument("--split", default="test")
     ap.add_argument("--episodes", default="0-11")
     ap.add_argument("--results", default="results")
+    ap.add_argument("--against", default=None, help="an agent of --agents to pair the others with")
+    ap.add_argument("--from-log", nargs="+", type=Path, default=None, help="earlier output to summarise")
     args = ap.parse_args()
-    no_network()
-    means = {}
+    if args.against is not None and args.against not in args.agents:
+        ap.error(f"--against {args.against} is not one of --agents")
+    episodes = parse_episodes(args.episodes, evl.get_task(args.task).num_episodes(args.split))
+    logged = read_rows(args.from_log) if args.from_log else None
+    if logged is None:
+        no_network()
+    means, miou, all_rows = {}, {}, []
     for agent in args.agents:
-        rows, counts = [], committed_counts(Path(args.results), args.task, agent, args.split)
-        for e in parse_episodes(args.episodes, evl.get_task(args.task).num_episodes(args.split)):
-            row = replay(agent, args.task, args.split, e)
-            if e in counts:
-                row["matches_committed_counts"] = counts[e] == (row["n_annotations"], row["n_collects"])
-            rows.append(row)
-            print(json.dumps(row), flush=True)
+        records = committed(Path(args.results), args.task, agent, args.split)
+        miou.update({(agent, e): r["metrics"]["miou"] for e, r in records.items()})
+        if logged is not None:
+            rows = [r for r in logged if r["agent"] == agent and r["episode"] in episodes]
+        else:
+            rows = []
+            for e in episodes:
+                row = replay(agent, args.task, args.split, e)
+                if e in records:
+                    counts = (records[e]["n_annotations"], records[e]["n_collects"])
+                    row["matches_committed_counts"] = counts == (row["n_annotations"], row["n_collects"])
+                rows.append(row)
+                print(json.dumps(row), flush=True)
+        if not rows:
+            continue
         keys = ("ref_labelled", "ref_seen", "floor_m2", "path_m", "n_annotations", "n_collects")
         means[agent] = {k: round(float(np.mean([r[k] for r in rows])), 3) for k in keys}
         means[agent]["episodes"] = len(rows)
         means[agent]["all_match_committed"] = all(r.get("matches_committed_counts", True) for r in rows)
-    print(json.dumps({"means": means}, indent=1))
+        all_rows += rows
+    print(json.dumps({"means": means, "vs_miou": summarise(all_rows, miou, args.against)}, indent=1))
 
 
 if __name__ == "__main__":
