@@ -118,33 +118,36 @@ def replay(agent_name: str, task_id: str, split: str, episode: int) -> dict:
 
 
 def committed(results: Path, task_id: str, agent: str, split: str) -> dict[int, dict]:
-    """The committed records of one agent, by episode (empty when it has no results file)."""
+    """The committed finished records of one agent, by episode (empty when it has no results file)."""
     path = results / task_id.replace("/", "__") / agent / f"{split}.jsonl"
     out = {}
     if path.is_file():
         for line in path.read_text().splitlines():
-            if line.strip():
-                r = json.loads(line)
+            r = json.loads(line) if line.strip() else {}
+            if r.get("status") == "ok":
                 out[r["episode"]] = r
     return out
 
 
 def read_rows(paths: list[Path]) -> list[dict]:
-    """The per-episode lines of earlier runs' output (the means block and other lines are skipped)."""
-    rows = []
+    """The per-episode lines of earlier runs' output (the means block and other lines are skipped);
+    an (agent, episode) found twice keeps its last line."""
+    rows: dict[tuple[str, int], dict] = {}
     for path in paths:
         for line in path.read_text().splitlines():
             if line.startswith('{"agent"'):
-                rows.append(json.loads(line))
-    return rows
+                r = json.loads(line)
+                rows[(r["agent"], r["episode"])] = r
+    return list(rows.values())
 
 
 def _spearman(x: list[float], y: list[float]) -> float:
     return round(float(scipy_stats.spearmanr(x, y)[0]), 3) if len(x) > 2 else float("nan")
 
 
-def _estimate(pd: stats.PairedDifference) -> list[float]:
-    return [round(pd.diff.value, 3), round(pd.diff.lo, 3), round(pd.diff.hi, 3)]
+def _mean_ci(x: list[float]) -> list[float]:
+    est = stats.bootstrap_ci(x)
+    return [round(est.value, 3), round(est.lo, 3), round(est.hi, 3)]
 
 
 def summarise(rows: list[dict], miou: dict[tuple[str, int], float], against: str | None = None) -> dict:
@@ -164,15 +167,14 @@ def summarise(rows: list[dict], miou: dict[tuple[str, int], float], against: str
     ref_eps = {e for a, e in keys if a == against}
     for agent in sorted({a for a, _ in keys} - {against}):
         eps = sorted(e for a, e in keys if a == agent and e in ref_eps)
-        d_lab = {e: lab[(agent, e)] - lab[(against, e)] for e in eps}
-        d_miou = {e: miou[(agent, e)] - miou[(against, e)] for e in eps}
-        zero = dict.fromkeys(eps, 0.0)
+        d_lab = [lab[(agent, e)] - lab[(against, e)] for e in eps]
+        d_miou = [miou[(agent, e)] - miou[(against, e)] for e in eps]
         out[f"{agent} - {against}"] = {
             "episodes": len(eps),
-            "ref_labelled": _estimate(stats.paired_difference(d_lab, zero)),
-            "miou": _estimate(stats.paired_difference(d_miou, zero)),
-            "labelled_higher_in": sum(v > 0 for v in d_lab.values()),
-            "spearman_of_differences": _spearman(list(d_lab.values()), list(d_miou.values())),
+            "ref_labelled": _mean_ci(d_lab),
+            "miou": _mean_ci(d_miou),
+            "labelled_higher_in": sum(v > 0 for v in d_lab),
+            "spearman_of_differences": _spearman(d_lab, d_miou),
         }
     return out
 

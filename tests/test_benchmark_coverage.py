@@ -50,3 +50,9 @@ def test_episodes_without_a_partner_or_a_committed_score_are_left_out():
     assert out["a - b"]["episodes"] == 2
     assert math.isnan(out["a - b"]["spearman_of_differences"])  # two pairs: no correlation to report
     assert "a - b" not in bench.summarise(rows, miou)  # pairs only with --against
+
+
+def test_a_row_logged_twice_counts_once(tmp_path):
+    log = tmp_path / "out.log"
+    log.write_text(json.dumps(row("a", 0, 0.5)) + "\n" + json.dumps(row("a", 0, 0.7)) + "\n")
+    assert bench.read_rows([log, log]) == [row("a", 0, 0.7)]
