@@ -37,6 +37,7 @@ from evl_bench.agents.plugins import resolve
 from evl_bench.env.actions import ANNOTATE, COLLECT
 from evl_bench.env.episode import Episode
 from evl_bench.runner.episode import episode_seed
+from evl_bench.runner.records import read_results_file, results_path
 from evl_bench.runner.run import parse_episodes
 from evl_bench.scoring import stats
 from evl_bench.taxonomy import UNKNOWN
@@ -119,14 +120,10 @@ def replay(agent_name: str, task_id: str, split: str, episode: int) -> dict:
 
 def committed(results: Path, task_id: str, agent: str, split: str) -> dict[int, dict]:
     """The committed finished records of one agent, by episode (empty when it has no results file)."""
-    path = results / task_id.replace("/", "__") / agent / f"{split}.jsonl"
-    out = {}
-    if path.is_file():
-        for line in path.read_text().splitlines():
-            r = json.loads(line) if line.strip() else {}
-            if r.get("status") == "ok":
-                out[r["episode"]] = r
-    return out
+    path = results_path(results, task_id, agent, split)
+    if not path.is_file():
+        return {}
+    return {r["episode"]: r for r in read_results_file(path) if r["status"] == "ok"}
 
 
 def read_rows(paths: list[Path]) -> list[dict]:
