@@ -37,9 +37,10 @@ from evl_bench.agents.plugins import resolve
 from evl_bench.env.actions import ANNOTATE, COLLECT
 from evl_bench.env.episode import Episode
 from evl_bench.runner.episode import episode_seed
-from evl_bench.runner.records import read_results_file, results_path
 from evl_bench.runner.run import parse_episodes
 from evl_bench.scoring import stats
+from evl_bench.scoring.commands import registry_task_hash
+from evl_bench.scoring.leaderboard import load_results
 from evl_bench.taxonomy import UNKNOWN
 
 VOXEL_M = 0.1
@@ -118,12 +119,15 @@ def replay(agent_name: str, task_id: str, split: str, episode: int) -> dict:
     }
 
 
-def committed(results: Path, task_id: str, agent: str, split: str) -> dict[int, dict]:
-    """The committed finished records of one agent, by episode (empty when it has no results file)."""
-    path = results_path(results, task_id, agent, split)
-    if not path.is_file():
-        return {}
-    return {r["episode"]: r for r in read_results_file(path) if r["status"] == "ok"}
+def committed(results: Path, task_id: str, split: str) -> dict[tuple[str, int], dict]:
+    """The committed finished records of one task and split, by (agent, episode), loaded as
+    ``evl-bench score`` loads them (one file per agent, task versions checked against the registry)."""
+    records, _ = load_results(results, task_hash=registry_task_hash)
+    return {
+        (r["agent"], r["episode"]): r
+        for r in records
+        if r["task_id"] == task_id and r["split"] == split and r["status"] == "ok"
+    }
 
 
 def read_rows(paths: list[Path]) -> list[dict]:
@@ -192,18 +196,18 @@ def main() -> None:
     logged = read_rows(args.from_log) if args.from_log else None
     if logged is None:
         no_network()
-    means, miou, all_rows = {}, {}, []
+    records = committed(Path(args.results), args.task, args.split)
+    miou = {k: r["metrics"]["miou"] for k, r in records.items()}
+    means, all_rows = {}, []
     for agent in args.agents:
-        records = committed(Path(args.results), args.task, agent, args.split)
-        miou.update({(agent, e): r["metrics"]["miou"] for e, r in records.items()})
         if logged is not None:
             rows = [r for r in logged if r["agent"] == agent and r["episode"] in episodes]
         else:
             rows = []
             for e in episodes:
                 row = replay(agent, args.task, args.split, e)
-                if e in records:
-                    counts = (records[e]["n_annotations"], records[e]["n_collects"])
+                if (agent, e) in records:
+                    counts = (records[agent, e]["n_annotations"], records[agent, e]["n_collects"])
                     row["matches_committed_counts"] = counts == (row["n_annotations"], row["n_collects"])
                 rows.append(row)
                 print(json.dumps(row), flush=True)
