@@ -14,8 +14,11 @@ agent radius) and its start pose. At reset it
 3. follows the geodesic shortest paths between consecutive nodes with :func:`baselines.pathing.descend`.
 
 It tracks its pose by dead reckoning (start pose, its own movements, the collision flag), which is
-exact because the environment's moves are deterministic; with a ``pose`` observation it uses that. After
-the last node it keeps rotating left.
+exact because the environment's moves are deterministic; with a ``pose`` observation it uses that. A
+move the plan thinks free can still collide where it grazes an obstacle (the plan's headings are on the
+start's 15-degree lattice, the environment's yaw comes from repeated turns and differs by ~1e-7 rad): the
+agent remembers the blocked direction at that position (:class:`baselines.pathing.BlockedMoves`) and
+plans around it. After the last node it keeps rotating left.
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.pathing import descend
+from baselines.pathing import BlockedMoves, descend
 from baselines.perception import ROTATE_LEFT, BaselineAgent, as_pose
 from evl_bench.world.geometry import MOVE_STEP_M
 from evl_bench.world.navigation import NavGrid, move_pose
@@ -159,6 +162,7 @@ class SpaceFillerAgent(BaselineAgent):
         self.nodes = nodes[open_tour(geodesic_matrix_cm(self.grid, nodes))]
         self.target = 1  # index into self.nodes; node 0 is the start
         self.skipped: list[int] = []
+        self.blocked = BlockedMoves(self.start_yaw)
         self._last_move: int | None = None
 
     def _move(self, observation: dict[str, Any], collided: bool) -> int:
@@ -166,6 +170,8 @@ class SpaceFillerAgent(BaselineAgent):
             self.pose = as_pose(observation["pose"])
         elif self._last_move is not None and not collided:
             self.pose = move_pose(self.pose, self._last_move)
+        if collided and self._last_move is not None:
+            self.blocked.record(self.pose, self._last_move)
         action = self._follow()
         self._last_move = action
         return action
@@ -176,7 +182,9 @@ class SpaceFillerAgent(BaselineAgent):
             if self.grid.field_at(field, self.pose.xy) <= self.reach_m:
                 self.target += 1
                 continue
-            action = descend(self.grid, field, self.pose, lattice_yaw=self.start_yaw)
+            action = descend(
+                self.grid, field, self.pose, lattice_yaw=self.start_yaw, blocked=self.blocked.at(self.pose)
+            )
             if action is not None:
                 return action
             self.skipped.append(self.target)

@@ -22,6 +22,8 @@ from baselines.perception import (
     ANNOTATE,
     COLLECT,
     MOVE_FORWARD,
+    MOVE_LEFT,
+    MOVE_RIGHT,
     ROTATE_LEFT,
     ROTATE_RIGHT,
     RandomPerception,
@@ -67,9 +69,17 @@ class FakeEnv:
     """
 
     def __init__(
-        self, grid: NavGrid, solid: NavGrid, start: Pose2D, privileged=frozenset(), unknown_per_move=0.1
+        self,
+        grid: NavGrid,
+        solid: NavGrid,
+        start: Pose2D,
+        privileged=frozenset(),
+        unknown_per_move=0.1,
+        plan: NavGrid | None = None,
     ):
+        """``plan``: the floor plan handed to the agent, when it is not the grid the moves happen on."""
         self.grid, self.solid, self.pose, self.privileged = grid, solid, start, privileged
+        self.plan = grid if plan is None else plan
         self.unknown_per_move = unknown_per_move
         self.unknown, self.collided, self.collisions = 0.0, False, 0
         self.trajectory = [start]
@@ -118,9 +128,9 @@ class FakeEnv:
             info["start_pose"] = self.pose.to_list()
         if "floor_plan" in self.privileged:
             info["floor_plan"] = {
-                "free": self.grid.free,
-                "cell": self.grid.cell,
-                "origin": self.grid.origin.tolist(),
+                "free": self.plan.free,
+                "cell": self.plan.cell,
+                "origin": self.plan.origin.tolist(),
             }
         return self.observe(), info
 
@@ -461,6 +471,76 @@ def test_space_filler_episode_reaches_every_node(world) -> None:
     assert set(actions[-60:]) == {ROTATE_LEFT, ANNOTATE, COLLECT}  # the tour is over: it rotates in place
     replay = run(SpaceFillerAgent(radius_m=2.5), FakeEnv(*world, START, frozenset({"floor_plan"})), 250, 2.5)
     assert replay == actions
+
+
+def test_space_filler_plans_around_a_move_the_floor_plan_thinks_free(world) -> None:
+    # The environment has a pillar the agent's floor plan lacks (as a grazing move is free on the plan's
+    # lattice heading and blocked at the actual yaw): it must remember the collisions and go around,
+    # not press MoveForward into the pillar for the rest of the episode.
+    grid, solid = world
+    rects, boxes = two_rooms()
+    pillar = [*boxes, (2.0, 1.5, 0.15, 0.15, 0.0)]  # between the nodes at (2, 1) and (2, 2)
+    env = FakeEnv(NavGrid.build(rects, pillar), solid, START, frozenset({"floor_plan"}), plan=grid)
+    agent = SpaceFillerAgent(radius_m=2.5)
+    run(agent, env, 300, radius=2.5)
+    assert env.collisions > 0  # the plan does walk into the pillar
+    assert agent.done and env.collisions <= 40  # it learns each blocked direction once
+    reached = np.array([p.xy for p in env.trajectory])
+    for i, node in enumerate(agent.nodes):
+        if i not in agent.skipped:
+            assert np.linalg.norm(reached - node, axis=1).min() <= 0.25 + 1e-9
+
+
+def test_space_filler_finishes_its_tour_in_test_episode_58() -> None:
+    # The real case (house 3014, start 2): from its 31st move the plan's MoveForward at the lattice
+    # heading was free and the environment's, at the actual yaw, blocked; it then collided 2,970 times in
+    # 3,000 moves. Now it collides once and finishes the tour (movement only: no rendering needed).
+    from evl_bench.env.reference import episode_rng, sample_start
+    from evl_bench.env.tasks import get_task
+    from evl_bench.world.house import generate_house
+
+    task = get_task("evl/FixedSteps-v0")
+    house, start_index = task.episode_address("test", 58)
+    nav = NavGrid.from_house(generate_house(house, size=task.house_size))
+    start = sample_start(nav, episode_rng(task.episode_seed, "test", house, start_index, "start"))
+    env = FakeEnv(nav, nav, start, frozenset({"floor_plan"}), unknown_per_move=0.0)
+    agent = SpaceFillerAgent()
+    run(agent, env, 340, radius=task.reference_radius_m)
+    assert env.collisions == 1 and agent.done and agent.skipped == []
+
+
+def test_blocked_moves_are_directions_on_the_lattice() -> None:
+    from baselines.pathing import BlockedMoves, heading_index, lattice_headings
+
+    lattice = 0.3
+    yaw = lattice_headings(lattice, lattice)[5]  # five turns left of the start heading
+    pose = Pose2D(1.0, 1.0, yaw + 1e-7)  # the environment's yaw differs from the lattice's in the last bits
+    j = heading_index(lattice, lattice)
+    assert heading_index(pose.yaw, lattice) == (j + 5) % 24
+    memory = BlockedMoves(lattice)
+    memory.record(pose, ROTATE_LEFT)
+    assert memory.at(pose) == frozenset()
+    memory.record(pose, MOVE_FORWARD)
+    memory.record(pose, MOVE_LEFT)
+    memory.record(pose, MOVE_RIGHT)
+    assert memory.at(Pose2D(1.0004, 0.9996, 0.0)) == {
+        (j + 5) % 24,
+        (j + 11) % 24,
+        (j - 1) % 24,
+    }  # same mm, any yaw
+    assert memory.at(Pose2D(1.002, 1.0, yaw)) == frozenset()
+
+
+def test_descend_avoids_blocked_directions() -> None:
+    grid = NavGrid(np.ones((60, 60), dtype=bool), 0.05, np.zeros(2))
+    field = grid.geodesic_from((2.9, 1.5))
+    pose = Pose2D(1.5, 1.5, 0.0)  # facing the goal
+    assert descend(grid, field, pose, lattice_yaw=0.0) == MOVE_FORWARD
+    # straight ahead is blocked: it turns to the next best heading, and strafes only when all are
+    assert descend(grid, field, pose, lattice_yaw=0.0, blocked=frozenset({0})) in (ROTATE_LEFT, ROTATE_RIGHT)
+    with pytest.raises(ValueError, match="lattice_yaw"):
+        descend(grid, field, pose, blocked=frozenset({0}))
+    assert descend(grid, field, pose, lattice_yaw=0.0, blocked=frozenset(range(24))) is None
 
 
 def test_space_filler_needs_the_floor_plan(world) -> None:
