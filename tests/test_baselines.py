@@ -523,11 +523,8 @@ def test_blocked_moves_are_directions_on_the_lattice() -> None:
     memory.record(pose, MOVE_FORWARD)
     memory.record(pose, MOVE_LEFT)
     memory.record(pose, MOVE_RIGHT)
-    assert memory.at(Pose2D(1.0004, 0.9996, 0.0)) == {
-        (j + 5) % 24,
-        (j + 11) % 24,
-        (j - 1) % 24,
-    }  # same mm, any yaw
+    forward_left_right = {(j + 5) % 24, (j + 11) % 24, (j - 1) % 24}
+    assert memory.at(Pose2D(1.0004, 0.9996, 0.0)) == forward_left_right  # same millimetre, any yaw
     assert memory.at(Pose2D(1.002, 1.0, yaw)) == frozenset()
 
 
@@ -536,7 +533,7 @@ def test_descend_avoids_blocked_directions() -> None:
     field = grid.geodesic_from((2.9, 1.5))
     pose = Pose2D(1.5, 1.5, 0.0)  # facing the goal
     assert descend(grid, field, pose, lattice_yaw=0.0) == MOVE_FORWARD
-    # straight ahead is blocked: it turns to the next best heading, and strafes only when all are
+    # straight ahead blocked: it turns to the next best heading; every direction blocked: no move helps
     assert descend(grid, field, pose, lattice_yaw=0.0, blocked=frozenset({0})) in (ROTATE_LEFT, ROTATE_RIGHT)
     with pytest.raises(ValueError, match="lattice_yaw"):
         descend(grid, field, pose, blocked=frozenset({0}))
