@@ -20,7 +20,7 @@ import json
 from pathlib import Path
 
 from baselines.space_filler import SpaceFillerAgent
-from evl_bench.env.reference import episode_rng, sample_start
+from evl_bench.env.reference import episode_start
 from evl_bench.env.tasks import get_task
 from evl_bench.runner.records import read_results_file, results_path
 from evl_bench.runner.run import parse_episodes
@@ -33,7 +33,7 @@ def replay(task_id: str, split: str, episode: int, moves: int) -> dict:
     task = get_task(task_id)
     house, start_index = task.episode_address(split, episode)
     nav = NavGrid.from_house(generate_house(house, size=task.house_size))
-    start = sample_start(nav, episode_rng(task.episode_seed, split, house, start_index, "start"))
+    start = episode_start(task.episode_seed, split, house, start_index, nav)
     info = {
         "floor_plan": {
             "free": nav.free.copy(),

@@ -495,14 +495,14 @@ def test_space_filler_finishes_its_tour_in_test_episode_58() -> None:
     # The real case (house 3014, start 2): from its 31st move the plan's MoveForward at the lattice
     # heading was free and the environment's, at the actual yaw, blocked; it then collided 2,970 times in
     # 3,000 moves. Now it collides once and finishes the tour (movement only: no rendering needed).
-    from evl_bench.env.reference import episode_rng, sample_start
+    from evl_bench.env.reference import episode_start
     from evl_bench.env.tasks import get_task
     from evl_bench.world.house import generate_house
 
     task = get_task("evl/FixedSteps-v0")
     house, start_index = task.episode_address("test", 58)
     nav = NavGrid.from_house(generate_house(house, size=task.house_size))
-    start = sample_start(nav, episode_rng(task.episode_seed, "test", house, start_index, "start"))
+    start = episode_start(task.episode_seed, "test", house, start_index, nav)
     env = FakeEnv(nav, nav, start, frozenset({"floor_plan"}), unknown_per_move=0.0)
     agent = SpaceFillerAgent()
     run(agent, env, 340, radius=task.reference_radius_m)

@@ -31,7 +31,7 @@ import numpy as np
 
 from evl_bench.env import rewards as R
 from evl_bench.env.actions import ANNOTATE, NUM_MOVES
-from evl_bench.env.reference import episode_rng, sample_near, sample_reference_views, sample_start
+from evl_bench.env.reference import episode_rng, episode_start, sample_near, sample_reference_views
 from evl_bench.env.tasks import TaskSpec
 from evl_bench.perception import flow as F
 from evl_bench.perception.metrics import confusion_matrix, scores, top_k_classes
@@ -104,7 +104,7 @@ class Episode:
         def rng(stream: str) -> np.random.Generator:
             return episode_rng(self.task.episode_seed, split, house_seed, start_index, stream)
 
-        start = sample_start(nav, rng("start"))
+        start = episode_start(self.task.episode_seed, split, house_seed, start_index, nav)
         self.reference_poses = sample_reference_views(
             nav, rng("reference"), start, self.task.reference_radius_m, self.task.n_reference
         )

@@ -29,6 +29,11 @@ def sample_start(nav, rng: np.random.Generator, min_clearance_m: float = 0.1) ->
     return nav.random_pose(rng, min_clearance=min_clearance_m)
 
 
+def episode_start(episode_seed: str, split: str, house_seed: int, start_index: int, nav) -> Pose2D:
+    """The episode's start pose, as every evaluation episode draws it (needs the grid, not the scene)."""
+    return sample_start(nav, episode_rng(episode_seed, split, house_seed, start_index, "start"))
+
+
 def sample_reference_views(
     nav, rng: np.random.Generator, start: Pose2D, radius_m: float, n: int
 ) -> list[Pose2D]:
