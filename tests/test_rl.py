@@ -355,7 +355,8 @@ def test_exported_policy_acts_as_the_training_checkpoint(tmp_path):
         load_policy(bogus)
 
 
-def test_training_continues_from_an_export_when_the_run_folder_is_lost(tmp_path):
+def test_training_continues_from_an_export_when_the_run_folder_is_lost(tmp_path, monkeypatch):
+    from evl_bench.rl import train as train_module
     from evl_bench.rl.agent import export_policy
 
     train(tiny(tmp_path, total_timesteps=128))
@@ -363,8 +364,20 @@ def test_training_continues_from_an_export_when_the_run_folder_is_lost(tmp_path)
     cfg = make_config(
         "tiny", env_factory=FAKE, out_dir=str(tmp_path / "new"), total_timesteps=192, device="cpu"
     )
+    seeds = []
+    real_make_vec_env = train_module.make_vec_env
+
+    def recording_make_vec_env(config):
+        venv = real_make_vec_env(config)
+        real_seed = venv.seed
+        venv.seed = lambda seed=None: (seeds.append(seed), real_seed(seed))[1]
+        return venv
+
+    monkeypatch.setattr(train_module, "make_vec_env", recording_make_vec_env)
     summary = train(cfg, resume=True, init_from=tmp_path / "export")
+    monkeypatch.undo()
     assert summary["timesteps"] == 192 and summary["new_timesteps"] == 64
+    assert seeds[-1] == cfg.seed + 128  # new training episodes, not the first run's again
     rows = list(csv.DictReader((tmp_path / "new" / "curves.csv").open()))
     assert len(rows) == 192 // 32 and int(rows[-1]["timesteps"]) == 192
     from evl_bench.rl.agent import load_policy

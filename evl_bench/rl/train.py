@@ -369,6 +369,13 @@ def init_from_export(model: RecurrentPPO, export_dir: Path, cfg: TrainConfig, ou
         shutil.copyfile(export_dir / CURVES, out / CURVES)
 
 
+def reseed(model: RecurrentPPO, venv: VecEnv, cfg: TrainConfig) -> None:
+    """Seed a continued run by its step count, so that it draws new training episodes rather than
+    replaying the first ones of the run it continues."""
+    model.set_random_seed(cfg.seed + model.num_timesteps)
+    venv.seed(cfg.seed + model.num_timesteps)
+
+
 def train(cfg: TrainConfig, resume: bool = False, init_from: str | Path | None = None) -> dict[str, Any]:
     """Train (or resume) one agent; returns a summary (timesteps, wall time, env steps/s, paths).
 
@@ -384,8 +391,7 @@ def train(cfg: TrainConfig, resume: bool = False, init_from: str | Path | None =
         if old["variant"] != cfg.variant:
             raise ValueError(f"{out} holds variant {old['variant']!r}, asked to resume {cfg.variant!r}")
         model = RecurrentPPO.load(latest, env=venv, device=cfg.device)
-        model.set_random_seed(cfg.seed + model.num_timesteps)
-        venv.seed(cfg.seed + model.num_timesteps)
+        reseed(model, venv, cfg)
     else:
         if resume:
             print(f"no checkpoint in {out}; starting afresh", file=sys.stderr)
@@ -393,6 +399,7 @@ def train(cfg: TrainConfig, resume: bool = False, init_from: str | Path | None =
         write_meta(cfg, out)
         if init_from is not None:
             init_from_export(model, Path(init_from), cfg, out)
+            reseed(model, venv, cfg)
     start_steps = model.num_timesteps
     if truncate_curves(out / CURVES, start_steps):
         print(
