@@ -391,7 +391,6 @@ def train(cfg: TrainConfig, resume: bool = False, init_from: str | Path | None =
         if old["variant"] != cfg.variant:
             raise ValueError(f"{out} holds variant {old['variant']!r}, asked to resume {cfg.variant!r}")
         model = RecurrentPPO.load(latest, env=venv, device=cfg.device)
-        reseed(model, venv, cfg)
     else:
         if resume:
             print(f"no checkpoint in {out}; starting afresh", file=sys.stderr)
@@ -399,8 +398,9 @@ def train(cfg: TrainConfig, resume: bool = False, init_from: str | Path | None =
         write_meta(cfg, out)
         if init_from is not None:
             init_from_export(model, Path(init_from), cfg, out)
-            reseed(model, venv, cfg)
     start_steps = model.num_timesteps
+    if start_steps:  # a continued run, from its checkpoint or from an export
+        reseed(model, venv, cfg)
     if truncate_curves(out / CURVES, start_steps):
         print(
             f"{out / CURVES}: dropped the episodes after step {start_steps} (not in the checkpoint)",
