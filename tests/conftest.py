@@ -50,12 +50,17 @@ def load_script() -> Callable[[str], ModuleType]:
     return _load_script
 
 
+#: A made-up agent identity (records schema 2 needs one).
+IDENTITY = {"name": "a", "version": "1.0", "sha256": "sha256:" + "0" * 64, "source": "file"}
+
+
 def _record(episode: int = 0, **fields: Any) -> EpisodeRecord:
     base: dict[str, Any] = dict(
         task_id="evl/FixedSteps-v0", task_hash="h1", split="val", agent="a", episode=episode
     )
     base.update(metrics={"miou": 0.5, "acc": 0.75, "miou_top10": 0.5}, n_annotations=3, n_steps=10)
     base.update(curve=[{"step": 1, "n_ann": 1, "n_coll": 0, "miou": 0.1, "acc": 0.2}])
+    base.update(agent_identity=dict(IDENTITY, name=fields.get("agent", "a")))
     base.update(fields)
     return EpisodeRecord(**base)
 

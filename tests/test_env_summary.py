@@ -21,7 +21,8 @@ def summary(**changes) -> EpisodeSummary:
 
 
 def blank_record(**changes) -> EpisodeRecord:
-    base = dict(task_id="evl/FixedBudget-v0", task_hash="sha256:abc", split="val", episode=3, agent="a")
+    base = dict(task_id="evl/FixedBudget-v0", task_hash="sha256:abc", split="val", episode=3, agent="a",
+                agent_identity={"name": "a", "version": "1", "sha256": "sha256:0", "source": "file"})  # fmt: skip
     return EpisodeRecord(**{**base, **changes})
 
 

@@ -75,9 +75,9 @@ def test_corrupt_middle_line_is_rejected_with_file_and_line(tmp_path, make_recor
 
 def test_schema_mismatch_and_missing_fields_are_rejected(tmp_path, make_record):
     path = tmp_path / "r.jsonl"
-    d = make_record(0).to_dict() | {"schema_version": 2}
+    d = make_record(0).to_dict() | {"schema_version": 3}
     path.write_text(json.dumps(d) + "\n")
-    with pytest.raises(RecordError, match=r"r\.jsonl:1: schema_version 2, this evl-bench reads 1"):
+    with pytest.raises(RecordError, match=r"r\.jsonl:1: schema_version 3, this evl-bench reads 1 and 2"):
         list(iter_records(path))
     del d["curve"]
     path.write_text(json.dumps(d | {"schema_version": 1}) + "\n")

@@ -287,7 +287,7 @@ def test_an_agent_gets_only_the_observation_keys_it_declares(tmp_path, workers):
     narrow = run(config(tmp_path / "narrow", agent=agent, episodes="0-2", workers=workers))
     full = run(config(tmp_path / "full", episodes="0-2"))
     assert narrow.n_ok == 3  # the agent asserts what it receives
-    drop = ("agent", "agent_ref")
+    drop = ("agent", "agent_ref", "agent_identity")  # another class, the same actions
     assert identities(narrow.path, drop) == identities(full.path, drop)
 
 

@@ -31,13 +31,18 @@ def rec(agent: str, episode: int, miou: float = 0.5, acc: float = 0.5, *, task_i
     """A record; ``curve`` as (step, n_ann, miou, acc) tuples, by default (0, 0, 0, 0) then the final point."""
     if status == "error":
         return EpisodeRecord(task_id, task_hash, split, episode, agent, status="error", error="boom",
-                             privileged=list(privileged)).to_dict()  # fmt: skip
+                             privileged=list(privileged), agent_identity=identity(agent)).to_dict()  # fmt: skip
     pts = curve if curve is not None else [(0, 0, 0.0, 0.0), (n_steps, n_ann, miou, acc)]
     return EpisodeRecord(
         task_id, task_hash, split, episode, agent, metrics={"miou": miou, "acc": acc, "miou_top10": miou},
         n_annotations=n_ann, n_collects=n_coll, n_steps=n_steps, privileged=list(privileged),
         curve=[{"step": s, "n_ann": a, "n_coll": 0, "miou": m, "acc": c} for s, a, m, c in pts],
+        agent_identity=identity(agent),
     ).to_dict()  # fmt: skip
+
+
+def identity(agent: str) -> dict[str, str]:
+    return {"name": agent, "version": "1", "sha256": "sha256:" + agent.encode().hex(), "source": "file"}
 
 
 def table_records() -> list[dict]:

@@ -211,8 +211,12 @@ class AgentProcess:
         if ref.kind == "file":
             binds += agent_file_binds(Path(ref.target), self.sandbox.hidden)
         binds += env_paths + [Path(p).resolve() for p in self.sandbox.ro_paths]
+        python = sys.executable
+        if self.sandbox.python is not None:  # another environment (a submission's venv): bound whole
+            python = self.sandbox.python
+            binds.append(Path(python).absolute().parent.parent)
         boot = "import sys; from evl_bench.agents.child import main; sys.exit(main(sys.argv))"
-        argv = [sys.executable, "-B", "-s", "-c", boot, str(fd), json.dumps(asdict(ref))]
+        argv = [python, "-B", "-s", "-c", boot, str(fd), json.dumps(asdict(ref))]
         if not sandboxed:
             return argv, env
         return bwrap_command(argv, self.sandbox, binds, env), {}

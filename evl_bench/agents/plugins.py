@@ -164,3 +164,62 @@ def _single_agent_class(module: Any, spec: str) -> Any:
     raise PluginError(
         f"agent file {spec!r} defines several agent classes ({', '.join(agents)}); pick one with {spec}:ClassName"
     )
+
+
+def _sha256_files(files: list[tuple[str, Path]]) -> str:
+    """sha256 over ``"<name> <sha256 of its bytes>"`` lines, sorted by name."""
+    lines = sorted(f"{name} {hashlib.sha256(p.read_bytes()).hexdigest()}" for name, p in files)
+    return "sha256:" + hashlib.sha256("\n".join(lines).encode()).hexdigest()
+
+
+def _package_files(module_name: str) -> list[tuple[str, Path]]:
+    """The source files of the top-level package (or the module file) that ``module_name`` is in."""
+    spec = importlib.util.find_spec(module_name.split(".")[0])
+    if spec is None:
+        return []
+    if spec.submodule_search_locations:
+        root = Path(next(iter(spec.submodule_search_locations)))
+        return [(p.relative_to(root.parent).as_posix(), p) for p in sorted(root.rglob("*.py"))]
+    return [(Path(spec.origin).name, Path(spec.origin))] if spec.origin else []
+
+
+def code_identity(ref: AgentRef | str, name: str) -> dict[str, str]:
+    """What a record says about the agent's code: ``name``, ``version``, ``sha256`` and ``source``.
+
+    A file agent: the file's sha256 (version "file"). An entry point of an installed distribution:
+    its files as the distribution's RECORD lists them (its metadata and byte code left out; source "distribution", its version); an
+    editable install lists no source files, so the source files of the agent's top-level package are
+    hashed instead (source "module"). A ``module:Class``: that package's source files."""
+    ref = resolve(ref) if isinstance(ref, str) else ref
+    if ref.kind == "file":
+        path = Path(ref.target)
+        return {
+            "name": name,
+            "version": "file",
+            "sha256": _sha256_files([(path.name, path)]),
+            "source": "file",
+        }
+    module, version, files = ref.target, "unknown", []
+    if ref.kind == "entry-point":
+        entry = next((e for e in list_agents() if e.name == ref.target), None)
+        if entry is None:
+            raise PluginError(f"no installed agent named {ref.target!r}")
+        module = split_ref(entry.value)[0]
+        if entry.distribution is not None:
+            dist = importlib.metadata.distribution(entry.distribution)
+            version = dist.version
+            for f in dist.files or []:
+                p = Path(str(dist.locate_file(f)))
+                if f.suffix != ".pyc" and not f.parts[0].endswith(".dist-info") and p.is_file():
+                    files.append((f.as_posix(), p))
+            if any(name.startswith(module.split(".")[0] + "/") for name, _ in files):
+                return {
+                    "name": name,
+                    "version": version,
+                    "sha256": _sha256_files(files),
+                    "source": "distribution",
+                }
+    files = _package_files(module)
+    if not files:
+        raise PluginError(f"cannot find the source of agent {ref.spec!r} to identify it")
+    return {"name": name, "version": version, "sha256": _sha256_files(files), "source": "module"}

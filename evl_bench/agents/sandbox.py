@@ -86,6 +86,7 @@ class SandboxConfig:
     env_pass: tuple[str, ...] = ()  # more variables passed through (names)
     ro_paths: tuple[str, ...] = ()  # more paths the agent may read
     hidden: tuple[str, ...] = ()  # paths that stay invisible even under a bound folder (results)
+    python: str | None = None  # the agent's interpreter (None: this one); its environment is bound read-only
 
     def __post_init__(self) -> None:
         if self.mode not in ("bwrap", "process"):

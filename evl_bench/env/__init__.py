@@ -34,8 +34,9 @@ def make(task_id: str, privileged: frozenset[str] | set[str] | tuple[str, ...] =
 
     env = EVALEnv(get_task(task_id), privileged=frozenset(privileged), **kwargs)
     spec = gymnasium.spec(task_id)
+    public = {k: v for k, v in kwargs.items() if k != "challenge"}  # a round's secret stays out of the spec
     env.spec = dataclasses.replace(
-        spec, kwargs={**spec.kwargs, **({"privileged": sorted(privileged)} if privileged else {}), **kwargs}
+        spec, kwargs={**spec.kwargs, **({"privileged": sorted(privileged)} if privileged else {}), **public}
     )
     return env
 

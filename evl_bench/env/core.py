@@ -13,7 +13,7 @@ from evl_bench.actions import ACTIONS, NUM_ACTIONS, check_action
 from evl_bench.env.actions import OBSERVATION_KEYS, PRIVILEGED
 from evl_bench.env.episode import Episode
 from evl_bench.env.summary import EpisodeSummary
-from evl_bench.env.tasks import TaskSpec, get_task
+from evl_bench.env.tasks import EpisodeTable, TaskSpec, get_task
 from evl_bench.env.view import map_panel, side_by_side
 from evl_bench.perception.presets import get_preset
 from evl_bench.taxonomy import NUM_CLASSES
@@ -81,6 +81,9 @@ class EVALEnv(gym.Env):
         observation_keys: the observation keys the agent reads (None: all). The others are left
             out, and S_t (``segmentation``, a forward pass per step) is computed only when asked for;
             nothing else changes (the network's training does not depend on S_t).
+        challenge: the hidden episodes of a challenge round (``evl_bench.challenge.rounds.Round`` with
+            its secret): ``reset(options={"split": challenge.split, "episode": i})`` runs them. The
+            reset info is the same as on a public split: nothing in it names the house or the start.
         overrides: TaskSpec fields to change (e.g. max_steps=32); the spec hash changes with them.
     """
 
@@ -96,6 +99,7 @@ class EVALEnv(gym.Env):
         render_mode: str | None = None,
         device: str = "auto",
         observation_keys: Iterable[str] | None = None,
+        challenge: EpisodeTable | None = None,
         **overrides: Any,
     ) -> None:
         self.task = get_task(task) if isinstance(task, str) else task
@@ -123,7 +127,7 @@ class EVALEnv(gym.Env):
         self.render_mode = render_mode
         self._segmentation: np.ndarray | None = None
         self._observed = False  # an observation was made (render has a frame to show)
-        self.episode = Episode(self.task, preset, self.camera, device)
+        self.episode = Episode(self.task, preset, self.camera, device, challenge=challenge)
         self.episode.exploration_reward = exploration_reward
         self._started = False
 

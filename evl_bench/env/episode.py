@@ -35,7 +35,7 @@ from evl_bench.actions import ANNOTATE, is_movement
 from evl_bench.env import rewards as R
 from evl_bench.env.reference import episode_rng, episode_start, sample_near, sample_reference_views
 from evl_bench.env.summary import CurvePoint, EpisodeSummary, Metrics
-from evl_bench.env.tasks import TaskSpec
+from evl_bench.env.tasks import EpisodeTable, TaskSpec
 from evl_bench.perception import flow as F
 from evl_bench.perception.metrics import confusion_matrix, scores, top_k_classes
 from evl_bench.perception.presets import PerceptionPreset
@@ -105,13 +105,25 @@ class Body:
     propagated: np.ndarray
     collided: bool = False
     visited: list[np.ndarray] = field(default_factory=list)
+    #: The trajectory (records schema v2): the action of every step, the pose after it, and the
+    #: (1-based) steps at which an Annotate / a Collect of this body took effect.
+    actions: list[int] = field(default_factory=list)
+    poses: list[list[float]] = field(default_factory=list)
+    annotated: list[int] = field(default_factory=list)
+    collected: list[int] = field(default_factory=list)
 
 
 class Episode:
     def __init__(
-        self, task: TaskSpec, preset: PerceptionPreset, camera: CameraConfig, device: str = "auto"
+        self,
+        task: TaskSpec,
+        preset: PerceptionPreset,
+        camera: CameraConfig,
+        device: str = "auto",
+        challenge: EpisodeTable | None = None,
     ) -> None:
         self.task, self.preset, self.camera, self.device = task, preset, camera, device
+        self.challenge = challenge  # a split of hidden episodes (a challenge round), if any
         self._segmenter: OnlineSegmenter | None = None
         self.exploration_reward = True
         self.world: HouseWorld | None = None
@@ -142,7 +154,9 @@ class Episode:
         if _FORKED_AFTER_START:
             raise RuntimeError(FORK_ERROR)
         _STARTED_HERE = True
-        if episode is not None:
+        if episode is not None and self.challenge is not None and split == self.challenge.split:
+            house_seed, start_index = self.challenge.episode_address(episode)
+        elif episode is not None:
             house_seed, start_index = self.task.episode_address(split, episode)
         else:  # training: a random house and start drawn from the env's seeded generator
             houses = self.task.split_houses(split)
@@ -160,6 +174,7 @@ class Episode:
             return episode_rng(self.task.episode_seed, split, house_seed, start_index, stream)
 
         start = episode_start(self.task.episode_seed, split, house_seed, start_index, nav)
+        self.start_pose = start.to_list()
         self.reference_poses = sample_reference_views(
             nav, rng("reference"), start, self.task.reference_radius_m, self.task.n_reference
         )
@@ -197,6 +212,7 @@ class Episode:
         """Apply body i's action (the caller advances time with ``tick``); returns its reward terms."""
         terms = {"final": 0.0, "perception": 0.0, "annotation_penalty": 0.0, "exploration": 0.0}
         body = self.bodies[i]
+        body.actions.append(int(action))
         if is_movement(action):
             self._move(body, action)
             if self.exploration_reward:
@@ -209,6 +225,7 @@ class Episode:
         if annotate and budget is not None and self.n_annotations >= budget:
             return terms  # another agent spent the last annotation this step: nothing happens
         before = self.scores["miou_top10"]
+        (body.annotated if annotate else body.collected).append(self.t + 1)
         if annotate:
             self.n_annotations += 1
             body.propagated = body.frame.labels.copy()
@@ -229,6 +246,7 @@ class Episode:
         self.t += 1
         for b in self.bodies:
             b.visited.append(b.pose.xy)
+            b.poses.append(b.pose.to_list())
         budget = self.task.max_annotations
         terminated = self.t >= self.task.max_steps if budget is None else self.n_annotations >= budget
         truncated = budget is not None and not terminated and self.t >= self.task.max_steps
@@ -318,6 +336,11 @@ class Episode:
             privileged=sorted(privileged),
             total_reward=self.total_reward,
             timing=dict(self.timing),
+            start_pose=list(self.start_pose),
+            actions=list(self.bodies[0].actions),
+            poses=[list(p) for p in self.bodies[0].poses],
+            annotated_steps=list(self.bodies[0].annotated),
+            collected_steps=list(self.bodies[0].collected),
         )
 
 

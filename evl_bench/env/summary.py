@@ -6,10 +6,10 @@ The env puts one ``EpisodeSummary`` into the info of the episode's last step
 how it was loaded, the package versions and the CPU, wall time). The field names are the record's field
 names, so the mapping is one to one (``RECORD_FIELDS``).
 
-Records schema v2 (the challenge-rounds issue) serialises this class: what the env alone observes
-belongs here, so v2's per-episode trajectory (the action of every step, the pose after it, the steps
-at which views were annotated and collected) is to be added as fields of this class, and the runner's
-own v2 fields (agent identity, isolation mode, torch threads, status) stay in the runner.
+Records schema v2 serialises this class: what the env alone observes belongs here, including the
+per-episode trajectory (the start pose, the action of every step, the pose after it, the steps at
+which views were annotated and collected), from which a replay rebuilds the episode; the runner's own
+fields (agent identity, isolation mode, torch threads, status, a challenge round's tag) stay in the runner.
 """
 
 from __future__ import annotations
@@ -64,6 +64,13 @@ class EpisodeSummary:
     privileged: list[str]
     total_reward: float = 0.0
     timing: dict[str, float] = field(default_factory=dict)
+    #: The first body's trajectory: [x, y, yaw] at the start and after every step, the action of
+    #: every step, and the 1-based steps whose Annotate / Collect took effect.
+    start_pose: list[float] = field(default_factory=list)
+    actions: list[int] = field(default_factory=list)
+    poses: list[list[float]] = field(default_factory=list)
+    annotated_steps: list[int] = field(default_factory=list)
+    collected_steps: list[int] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready copy (plain dicts and lists)."""
@@ -74,5 +81,5 @@ class EpisodeSummary:
 #: ``total_reward``, not recorded).
 RECORD_FIELDS = (
     "house_seed", "start_index", "protocol", "metrics", "n_annotations", "n_collects", "n_steps", "curve",
-    "privileged", "timing",
+    "privileged", "timing", "start_pose", "actions", "poses", "annotated_steps", "collected_steps",
 )  # fmt: skip

@@ -16,7 +16,7 @@ import os
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from evl_bench.world.splits import split_seeds
 from evl_bench.world.textures import TEXTURE_VERSION
@@ -37,6 +37,18 @@ def tasks_dir() -> Path:
         if cand.is_dir():
             return cand
     raise FileNotFoundError("no tasks/ directory found; set EVL_TASKS_DIR")
+
+
+class EpisodeTable(Protocol):
+    """Episodes of a split that the task spec does not list: a challenge round's hidden episodes
+    (``evl_bench.challenge.rounds.Round`` with its secret). The env resolves ``split`` through it."""
+
+    @property
+    def split(self) -> str: ...
+
+    def num_episodes(self) -> int: ...
+
+    def episode_address(self, episode: int) -> tuple[int, int]: ...
 
 
 @dataclass(frozen=True)

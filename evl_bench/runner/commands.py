@@ -49,7 +49,12 @@ def register(subparsers: Any) -> None:
         help="an installed agent (see `evl-bench agents`), package.module:Class, or path/to/agent.py[:Class]",
     )
     p.add_argument("--task", required=True, help="task id, e.g. evl/FixedSteps-v0")
-    p.add_argument("--split", required=True, help="val or test")
+    p.add_argument("--split", required=True, help="val, test, or challenge:<round> (with --secret-file)")
+    p.add_argument(
+        "--secret-file",
+        metavar="FILE",
+        help="the secret of the challenge round of --split challenge:<round> (the host's; not needed once revealed)",
+    )
     p.add_argument("--episodes", help="episodes to run, e.g. 0-3,7 (default: all of the split)")
     p.add_argument("--workers", type=_positive(int), default=1, help="episodes run in parallel (default 1)")
     p.add_argument("--backend", choices=BACKENDS, default="local", help="local process pool or Ray actors")
@@ -113,6 +118,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         step_timeout=args.step_timeout, name=args.name, progress=not args.no_progress,
         ray_temp_dir=args.ray_temp_dir, env_module=args.env_module, sandbox=not args.no_sandbox,
         episode_budget=args.episode_budget, agent_env=tuple(args.agent_env), agent_paths=tuple(args.agent_path),
+        secret_file=args.secret_file,
     )  # fmt: skip
     try:
         summary = run(config, console=console)

@@ -13,6 +13,7 @@ by ``--resume``.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import importlib
@@ -30,6 +31,8 @@ from typing import Any
 from evl_bench.agents.isolation import AgentError, AgentFailure, AgentProcess
 from evl_bench.agents.plugins import AgentRef
 from evl_bench.agents.sandbox import DEFAULT_EPISODE_BUDGET_S, SandboxConfig
+from evl_bench.challenge.rounds import Round
+from evl_bench.challenge.tags import make_tag
 from evl_bench.env.summary import EpisodeSummary
 from evl_bench.runner.records import EpisodeRecord
 
@@ -68,6 +71,16 @@ class Job:
     sandbox: SandboxConfig = SandboxConfig()
     log_dir: str | None = None  # the agents' output: <log_dir>/<split>-<episode>.log
     observation_keys: frozenset[str] | None = None  # what the agent declared it reads; None: all
+    #: The agent's identity in every record: name, version, sha256 of its code, source.
+    identity: dict[str, str] = dataclasses.field(default_factory=dict)
+    #: A challenge round with its secret: episodes of its split come from it, records are tagged.
+    challenge: Round | None = dataclasses.field(default=None, repr=False)
+
+    def agent_seed(self, split: str, episode: int) -> int:
+        """The seed the agent gets at reset: secret-derived on the round's split, else public."""
+        if self.challenge is not None and split == self.challenge.split:
+            return self.challenge.agent_seed(episode)
+        return episode_seed(self.task_id, split, episode)
 
     def isolation(self) -> dict[str, Any]:
         """What a record says about how its agent was isolated and limited."""
@@ -76,7 +89,7 @@ class Job:
 
     def agent_process(self, split: str, episode: int) -> AgentProcess:
         """A (not yet started) agent process for one episode."""
-        log = os.path.join(self.log_dir, f"{split}-{episode}.log") if self.log_dir else None
+        log = os.path.join(self.log_dir, f"{split.replace(':', '-')}-{episode}.log") if self.log_dir else None
         return AgentProcess(self.agent, step_timeout=self.step_timeout, sandbox=self.sandbox,
                             episode_budget=self.episode_budget, log_path=log)  # fmt: skip
 
@@ -156,11 +169,16 @@ def run_episode(
         privileged=sorted(job.privileged),
         versions=package_versions(),
         isolation=job.isolation(),
+        agent_identity=dict(job.identity),
     )
     agent = agent if agent is not None else job.agent_process(split, episode)
     step, where, env, start_s = 0, "start", None, 0.0
     try:
-        keys = {} if job.observation_keys is None else {"observation_keys": job.observation_keys}
+        keys: dict[str, Any] = (
+            {} if job.observation_keys is None else {"observation_keys": job.observation_keys}
+        )
+        if job.challenge is not None:
+            keys["challenge"] = job.challenge
         env = env_module(job.env_module).make(job.task_id, privileged=job.privileged, **keys)
         space = getattr(env, "observation_space", None)
         obs, reset_info = env.reset(options={"split": split, "episode": episode})
@@ -171,7 +189,7 @@ def run_episode(
                 _start(agent, job)
                 start_s = time.perf_counter() - t0
             where = "reset"
-            agent.reset(obs, reset_info, seed=episode_seed(job.task_id, split, episode), space=space)
+            agent.reset(obs, reset_info, seed=job.agent_seed(split, episode), space=space)
             done = False
             while not done:
                 where = f"step {step + 1}"
@@ -200,6 +218,10 @@ def run_episode(
     record.timing = {**record.timing, "agent_s": agent.used_s, "agent_start_s": start_s}
     record.versions.update(_torch_threads())
     record.created = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    if job.challenge is not None and split == job.challenge.split:
+        assert job.challenge.secret is not None
+        record.round = {"id": job.challenge.round_id, "commitment": job.challenge.commitment}
+        record.tag = make_tag(job.challenge.secret, record.to_dict())
     return record
 
 
@@ -254,6 +276,11 @@ def _fill_from_summary(record: EpisodeRecord, s: EpisodeSummary) -> None:
     record.curve = [p.copy() for p in s.curve]
     record.privileged = sorted(s.privileged)
     record.timing = {k: float(v) for k, v in s.timing.items()}
+    record.start_pose = [float(v) for v in s.start_pose]
+    record.actions = [int(a) for a in s.actions]
+    record.poses = [[float(v) for v in p] for p in s.poses]
+    record.annotated_steps = [int(t) for t in s.annotated_steps]
+    record.collected_steps = [int(t) for t in s.collected_steps]
 
 
 class EpisodeWorker:

@@ -5,7 +5,8 @@ One JSON object per line, one line per finished episode, under
 the whole line followed by ``fsync``), so an interrupted run never leaves a half-written line that
 is taken for a record; a torn last line is reported and ignored, any other bad line is an error.
 
-Fields (``schema_version`` 1):
+Fields (``schema_version`` 2; records of schema 1 still load: they lack the trajectory and the agent
+identity, and ``replayable`` says they cannot be replayed):
 - ``task_id``, ``task_hash``, ``split``, ``episode``: the episode address and the task spec's hash.
 - ``house_seed``, ``start_index``: what the address resolves to.
 - ``protocol``: the task spec's protocol (``"fixed_steps"`` or ``"fixed_budget"``); records made
@@ -30,6 +31,14 @@ Fields (``schema_version`` 1):
   ``cpu_caches``, ``torch_threads`` (always "1" since the runner fixed it; older records may hold
   ``timing.torch_threads`` instead) and, where set, ``onednn_max_cpu_isa`` (what decides the
   network's float results).
+- v2: ``start_pose`` ([x, y, yaw]), ``actions`` (the action id of every step), ``poses`` (the pose
+  after every step), ``annotated_steps`` / ``collected_steps`` (1-based steps whose Annotate /
+  Collect took effect): what ``evl-bench verify`` replays. ``agent_identity``: ``name``, ``version``,
+  ``sha256`` of the agent's code (the plugin file, the installed distribution's files, or the
+  submission's members) and its ``source``.
+- challenge rounds: ``split`` is ``challenge:<round id>`` (the file ``challenge-<round id>.jsonl``),
+  ``round`` holds its ``id`` and ``commitment``, and ``tag`` an HMAC-SHA256 under the round's secret
+  over the canonical record (``evl_bench.challenge.tags``).
 """
 
 from __future__ import annotations
@@ -44,7 +53,9 @@ from typing import Any
 from evl_bench.env.summary import CurvePoint
 from evl_bench.env.tasks import PROTOCOLS, task_slug
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+#: The schema versions this evl-bench reads (1: before the trajectory and agent identity).
+READABLE_SCHEMAS = (1, 2)
 TIMING_FIELDS = ("wall_time_s", "timing", "created")
 STATUSES = ("ok", "agent_error", "error")
 #: The statuses whose episodes are scored and count in every mean.
@@ -56,6 +67,9 @@ REQUIRED = (
     "n_annotations", "n_collects", "n_steps", "curve", "privileged",
 )  # fmt: skip
 CURVE_KEYS = ("step", "n_ann", "n_coll", "miou", "acc")
+#: Fields every schema-2 record has (besides ``REQUIRED``).
+REQUIRED_V2 = ("start_pose", "actions", "poses", "annotated_steps", "collected_steps", "agent_identity")
+IDENTITY_KEYS = ("name", "version", "sha256", "source")
 
 
 class RecordError(ValueError):
@@ -87,11 +101,20 @@ class EpisodeRecord:
     isolation: dict[str, Any] | None = None
     created: str = ""
     schema_version: int = SCHEMA_VERSION
+    start_pose: list[float] = field(default_factory=list)
+    actions: list[int] = field(default_factory=list)
+    poses: list[list[float]] = field(default_factory=list)
+    annotated_steps: list[int] = field(default_factory=list)
+    collected_steps: list[int] = field(default_factory=list)
+    agent_identity: dict[str, str] = field(default_factory=dict)
+    round: dict[str, str] | None = None  # challenge rounds: {"id", "commitment"}
+    tag: str | None = None  # challenge rounds: HMAC under the round's secret
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
-        if d["isolation"] is None:
-            del d["isolation"]  # as records made before the field existed
+        for k in ("isolation", "round", "tag"):
+            if d[k] is None:
+                del d[k]  # absent, as in records made before the field existed / of public splits
         return d
 
     @classmethod
@@ -112,10 +135,13 @@ def validate(d: Any, where: str = "record") -> None:
     missing = [k for k in REQUIRED if k not in d]
     if missing:
         raise RecordError(f"{where}: missing fields {missing}")
-    if d["schema_version"] != SCHEMA_VERSION:
+    version = d["schema_version"]
+    if isinstance(version, bool) or version not in READABLE_SCHEMAS:
         raise RecordError(
-            f"{where}: schema_version {d['schema_version']!r}, this evl-bench reads {SCHEMA_VERSION}"
+            f"{where}: schema_version {version!r}, this evl-bench reads {' and '.join(map(str, READABLE_SCHEMAS))}"
         )
+    if version >= 2:
+        _validate_v2(d, where)
     if d.get("protocol") is not None and d["protocol"] not in PROTOCOLS:
         raise RecordError(f"{where}: protocol must be one of {PROTOCOLS}, got {d['protocol']!r}")
     if d["status"] not in STATUSES:
@@ -143,6 +169,45 @@ def validate(d: Any, where: str = "record") -> None:
                 raise RecordError(f"{where}: curve points need keys {CURVE_KEYS}")
 
 
+def _int_list(v: Any) -> bool:
+    return isinstance(v, list) and all(isinstance(x, int) and not isinstance(x, bool) for x in v)
+
+
+def _pose(v: Any) -> bool:
+    return (
+        isinstance(v, list) and len(v) == 3
+        and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)
+    )  # fmt: skip
+
+
+def _validate_v2(d: dict[str, Any], where: str) -> None:
+    missing = [k for k in REQUIRED_V2 if k not in d]
+    if missing:
+        raise RecordError(f"{where}: a schema-2 record needs fields {missing}")
+    for k in ("actions", "annotated_steps", "collected_steps"):
+        if not _int_list(d[k]):
+            raise RecordError(f"{where}: {k} must be a list of integers")
+    if not isinstance(d["poses"], list) or not all(_pose(p) for p in d["poses"]):
+        raise RecordError(f"{where}: poses must be a list of [x, y, yaw]")
+    if d["start_pose"] != [] and not _pose(d["start_pose"]):
+        raise RecordError(f"{where}: start_pose must be [x, y, yaw]")
+    ident = d["agent_identity"]
+    if not isinstance(ident, dict) or not all(isinstance(ident.get(k), str) for k in IDENTITY_KEYS):
+        raise RecordError(f"{where}: agent_identity must be an object with string fields {IDENTITY_KEYS}")
+    if "round" in d and not (
+        isinstance(d["round"], dict) and all(isinstance(d["round"].get(k), str) for k in ("id", "commitment"))
+    ):
+        raise RecordError(f"{where}: round must be an object with string id and commitment")
+    if "tag" in d and not isinstance(d["tag"], str):
+        raise RecordError(f"{where}: tag must be a string")
+
+
+def replayable(d: dict[str, Any]) -> bool:
+    """True for a record that holds its trajectory (schema 2, the episode ran): ``evl-bench verify``
+    can replay it. Schema-1 records hold no actions: they are marked "not replayable"."""
+    return d.get("schema_version", 1) >= 2 and d.get("status") != "error" and "actions" in d
+
+
 def isolation_mode(d: dict[str, Any]) -> str:
     """How the record's agent ran (``ISOLATION_BEFORE`` for records older than the field)."""
     iso = d.get("isolation")
@@ -150,15 +215,16 @@ def isolation_mode(d: dict[str, Any]) -> str:
 
 
 def identity_view(d: dict[str, Any]) -> dict[str, Any]:
-    """The record without its timing fields and its isolation (how the agent ran, not what it did):
-    two runs of the same episode must agree on this."""
-    return {k: v for k, v in d.items() if k not in TIMING_FIELDS and k != "isolation"}
+    """The record without its timing fields, its isolation (how the agent ran, not what it did) and
+    its tag (which covers the timing): two runs of the same episode must agree on this."""
+    return {k: v for k, v in d.items() if k not in TIMING_FIELDS and k not in ("isolation", "tag")}
 
 
 def results_path(root: str | os.PathLike, task_id: str, agent: str, split: str) -> Path:
     """``<root>/<task slug>/<agent>/<split>.jsonl``; the slug replaces '/' in the id with '__'
-    (``evl_bench.env.tasks.task_slug``)."""
-    return Path(root) / task_slug(task_id) / agent / f"{split}.jsonl"
+    (``evl_bench.env.tasks.task_slug``), and a challenge split ``challenge:<round>`` is the file
+    ``challenge-<round>.jsonl``."""
+    return Path(root) / task_slug(task_id) / agent / f"{split.replace(':', '-')}.jsonl"
 
 
 def append(path: str | os.PathLike, record: EpisodeRecord | dict[str, Any]) -> None:

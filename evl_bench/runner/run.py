@@ -19,13 +19,14 @@ from typing import TYPE_CHECKING, Any
 
 from evl_bench.agents.base import valid_name
 from evl_bench.agents.isolation import AgentFailure, AgentProcess
-from evl_bench.agents.plugins import resolve
+from evl_bench.agents.plugins import PluginError, code_identity, resolve
 from evl_bench.agents.sandbox import (
     DEFAULT_EPISODE_BUDGET_S,
     SandboxConfig,
     SandboxUnavailable,
     sandbox_problem,
 )
+from evl_bench.challenge.rounds import Round, RoundError, load_round, parse_challenge_split, round_task
 from evl_bench.runner import records
 from evl_bench.runner.backends import BACKENDS, Backend, LocalBackend, RayBackend
 from evl_bench.runner.episode import DEFAULT_ENV_MODULE, Job, env_module
@@ -61,6 +62,9 @@ class RunConfig:
     episode_budget: float | None = DEFAULT_EPISODE_BUDGET_S  # agent seconds per episode
     agent_env: tuple[str, ...] = ()  # more environment variables the agent gets (names)
     agent_paths: tuple[str, ...] = ()  # more paths the agent may read
+    secret_file: str | os.PathLike | None = None  # a challenge round's secret (split challenge:<id>)
+    identity: dict[str, str] | None = None  # the agent's identity in the records (evaluate: the submission's)
+    agent_python: str | None = None  # the agent's interpreter (evaluate: the submission's venv)
 
 
 @dataclass
@@ -106,12 +110,17 @@ def sandbox_config(config: RunConfig) -> SandboxConfig:
         )
     if config.ray_temp_dir is not None:
         hidden.append(str(Path(config.ray_temp_dir).resolve()))
+    if config.secret_file is not None:  # a round's secret: its whole folder stays out of sight
+        hidden.append(str(Path(config.secret_file).resolve().parent))
     for p in config.agent_paths:
         if not Path(p).exists():
             raise RunError(f"--agent-path {p}: no such file or folder")
+    if config.agent_python is not None and not Path(config.agent_python).is_file():
+        raise RunError(f"agent interpreter {config.agent_python}: no such file")
     return SandboxConfig(
         mode="bwrap" if config.sandbox else "process", env_pass=tuple(config.agent_env),
         ro_paths=tuple(str(Path(p).resolve()) for p in config.agent_paths), hidden=tuple(hidden),
+        python=config.agent_python,
     )  # fmt: skip
 
 
@@ -130,6 +139,26 @@ def _probe_agent(config: RunConfig, sandbox: SandboxConfig) -> AgentProcess:
     except SandboxUnavailable as e:
         raise RunError(f"cannot sandbox the agent: {e}; or pass --no-sandbox to run it unsandboxed") from None
     return agent
+
+
+def challenge_of(config: RunConfig) -> Round | None:
+    """The round of a ``challenge:<id>`` split, with its secret (from ``secret_file``, or the round
+    file once revealed), checked to be a round of the run's task version; None for a public split."""
+    round_id = parse_challenge_split(config.split)
+    if round_id is None:
+        return None
+    try:
+        rnd = load_round(round_id, config.secret_file)
+        if rnd.task_id != config.task_id:
+            raise RunError(f"round {round_id} is a round of {rnd.task_id}; run it with --task {rnd.task_id}")
+        round_task(rnd)
+    except RoundError as e:
+        raise RunError(str(e)) from None
+    if rnd.secret is None:
+        raise RunError(
+            f"round {round_id} is not revealed: give its secret with --secret-file FILE (the host's)"
+        )
+    return rnd
 
 
 @dataclass
@@ -154,14 +183,21 @@ def prepare(config: RunConfig) -> Plan:
         task = env_module(config.env_module).get_task(config.task_id)
     except (KeyError, ValueError) as e:
         raise RunError(str(e.args[0]) if e.args else str(e)) from None
-    if config.split not in task.splits:
+    challenge = challenge_of(config)
+    if challenge is not None:
+        n_episodes = challenge.num_episodes()
+    elif config.split not in task.splits:
         raise RunError(
             f"task {config.task_id} has no split {config.split!r}; splits: {', '.join(task.splits)}"
+            " (or challenge:<round> with --secret-file)"
         )
-    try:
-        n_episodes = task.num_episodes(config.split)
-    except ValueError as e:  # a split of random starts (train): no numbered episodes
-        raise RunError(f"{e}; run a split with numbered episodes, such as --split val") from None
+    else:
+        try:
+            n_episodes = task.num_episodes(config.split)
+        except ValueError as e:  # a split of random starts (train): no numbered episodes
+            raise RunError(f"{e}; run a split with numbered episodes, such as --split val") from None
+        if config.secret_file is not None:
+            raise RunError("--secret-file is for a challenge split (--split challenge:<round>)")
     try:
         episodes = parse_episodes(config.episodes, n_episodes)
     except ValueError as e:
@@ -176,6 +212,12 @@ def prepare(config: RunConfig) -> Plan:
         name = config.name or agent.info.name
         if not valid_name(name):
             raise RunError(f"--name {name!r}: use letters, digits, '.', '_' or '-' (it names a folder)")
+        try:
+            identity = (
+                dict(config.identity) if config.identity is not None else code_identity(agent.ref, name)
+            )
+        except PluginError as e:
+            raise RunError(str(e)) from None
         job = Job(
             agent=agent.ref,
             agent_name=name,
@@ -188,6 +230,8 @@ def prepare(config: RunConfig) -> Plan:
             episode_budget=config.episode_budget,
             sandbox=sandbox,
             observation_keys=agent.info.observation_keys,
+            identity=identity,
+            challenge=challenge,
         )
         path = records.results_path(config.results_dir, config.task_id, name, config.split)
         job = dataclasses.replace(job, log_dir=str(path.parent / "logs"))
