@@ -1,0 +1,17 @@
+"""The round-1 submission of the RL agent: the shipped policy (``rl-full-51k``, sampled actions).
+
+``scripts/round1.sh`` packs this file with the policy's files (``policy.zip``, ``rl_meta.json``,
+``backbone.pt``, copied next to it from ``evl_bench/rl/weights/rl-agent``), so that the submission's
+sha256 covers the weights it plays with; the policy's code is evl-bench's own (``evl_bench.rl``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from evl_bench.rl.agent import SampledRLAgent
+
+
+class SubmittedRLAgent(SampledRLAgent):
+    def __init__(self) -> None:
+        super().__init__(Path(__file__).resolve().parent)
