@@ -10,8 +10,8 @@ import sys
 COMMAND_MODULES = (
     "evl_bench.world.commands",  # doctor, draw-house
     "evl_bench.env.commands",  # tasks
-    "evl_bench.challenge.commands",  # challenge
-    "evl_bench.runner.commands",  # run, agents, quick
+    "evl_bench.challenge.commands",  # challenge, submit
+    "evl_bench.runner.commands",  # run, evaluate, agents
     "evl_bench.scoring.commands",  # leaderboard, score, bundle
     "evl_bench.rl.commands",  # train-rl, pretrain-backbone
     "evl_bench.quickstart",  # quick (the README main job)

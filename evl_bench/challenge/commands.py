@@ -1,15 +1,18 @@
-"""The ``evl-bench challenge`` subcommand: make, list, show and reveal challenge rounds (the host's side)."""
+"""The ``evl-bench challenge`` subcommand (the host's side: make, list, show and reveal challenge rounds)
+and ``evl-bench submit`` (the participant's side: pack an agent for a round)."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 from typing import Any
 
 EXIT_ERROR = 2
 
 SUMMARIES = {
     "challenge": "challenge rounds (host): new makes a round with a hidden secret, reveal closes it, list/show",
+    "submit": "pack an agent plugin (its file, or its project as a wheel) into a submission archive",
 }
 
 
@@ -42,6 +45,39 @@ def register(subparsers: Any) -> None:
     s.set_defaults(func=cmd_show)
     ls = sub.add_parser("list", help="list the rounds")
     ls.set_defaults(func=cmd_list)
+    register_submit(subparsers)
+
+
+def register_submit(subparsers: Any) -> None:
+    """Add the ``submit`` subcommand to an ``argparse`` subparsers object."""
+    p = subparsers.add_parser(
+        "submit",
+        help=SUMMARIES["submit"],
+        description="Pack an agent for a challenge round: a plugin file (path/to/agent.py[:Class]) with the "
+        "files it needs beside it (--include), or a project folder with a pyproject.toml, built into a "
+        "wheel. The archive lists every file with its sha256; the host runs it with `evl-bench evaluate`.",
+    )
+    p.add_argument(
+        "source", metavar="SOURCE", help="path/to/agent.py[:Class] or a project folder (pyproject.toml)"
+    )
+    p.add_argument("--name", required=True, help="the agent's name (its results folder)")
+    p.add_argument("--version", required=True, help="the agent's version (PEP 440, e.g. 1.0)")
+    p.add_argument(
+        "--requires", action="append", default=[], metavar="REQ",
+        help="a package the agent needs, PEP 508 (repeatable; installed from the package index unless "
+        "the host already has it)",
+    )  # fmt: skip
+    p.add_argument(
+        "--include", action="append", default=[], metavar="FILE",
+        help="a file or folder beside the plugin file that it needs, e.g. its weights (repeatable)",
+    )  # fmt: skip
+    p.add_argument(
+        "--entry",
+        metavar="MODULE:CLASS",
+        help="the agent class of a project (default: its one evl_bench.agents entry point)",
+    )
+    p.add_argument("-o", "--out", required=True, metavar="OUT.tar.gz", help="the archive to write")
+    p.set_defaults(func=cmd_submit)
 
 
 def _fail(e: Exception) -> int:
@@ -103,4 +139,24 @@ def cmd_list(args: argparse.Namespace) -> int:
         print(f"{r.round_id}  {r.task_id}  {r.houses}x{r.starts}  {state}")
     if not rounds:
         print("no challenge rounds; make one with `evl-bench challenge new`")
+    return 0
+
+
+def cmd_submit(args: argparse.Namespace) -> int:
+    from evl_bench.challenge.submission import SubmissionError, pack
+
+    try:
+        out = pack(
+            args.source,
+            args.out,
+            args.name,
+            args.version,
+            tuple(args.requires),
+            tuple(args.include),
+            args.entry,
+        )
+    except SubmissionError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return EXIT_ERROR
+    print(f"{out}: submission {args.name} {args.version}, {out.stat().st_size} bytes")
     return 0

@@ -9,8 +9,8 @@ entry, requirements, every member with its sha256, and ``code_sha256`` over them
   folder;
 - kind ``"wheel"``: one wheel built from a project folder (entry ``module:Class``).
 
-``open_submission`` reads the archive as a stream (``tarfile`` mode ``"r|gz"``) and enforces every
-limit of ``SubmissionLimits`` while it reads, in chunks, with bounded memory: a small archive whose
+``open_submission`` reads the archive as a stream (``tarfile`` mode ``"r|"`` over ``gzip.GzipFile``)
+and enforces every limit of ``SubmissionLimits`` while it reads, in chunks, with bounded memory: a small archive whose
 member inflates to a gigabyte is rejected once the member cap is passed, without reading further.
 Every failure raises ``SubmissionError`` with one line that says what to fix.
 """
@@ -46,7 +46,7 @@ from packaging.version import InvalidVersion, Version
 from evl_bench.agents.base import valid_name
 
 __all__ = [
-    "FORMAT_VERSION", "MANIFEST_NAME", "InstalledAgent", "Manifest", "Member", "SubmissionError",
+    "DEFAULT_LIMITS", "FORMAT_VERSION", "MANIFEST_NAME", "InstalledAgent", "Manifest", "Member", "SubmissionError",
     "SubmissionLimits", "code_sha256", "install", "ledger_path", "open_submission", "pack",
     "record_submission", "submissions_used",
 ]  # fmt: skip
@@ -86,6 +86,9 @@ class SubmissionLimits:
     member_bytes: int = 32 * MiB  # one member, uncompressed (counted as it is read)
     total_bytes: int = 256 * MiB  # all members, uncompressed
     manifest_bytes: int = 1 * MiB  # submission.json
+
+
+DEFAULT_LIMITS = SubmissionLimits()
 
 
 @dataclass(frozen=True)
@@ -163,8 +166,9 @@ def check_requirement(text: str) -> str:
     try:
         return str(Requirement(text))
     except InvalidRequirement as e:
+        why = str(e).splitlines()[0] if str(e) else "invalid"
         raise SubmissionError(
-            f"requirement {text!r} is not a PEP 508 requirement ({e}); e.g. 'scikit-learn>=1.4'"
+            f"requirement {text!r} is not a PEP 508 requirement ({why}); e.g. 'scikit-learn>=1.4'"
         ) from None
 
 
@@ -321,7 +325,7 @@ def _write_archive(out: Path, manifest: Manifest, root: Path) -> None:
 
     out.parent.mkdir(parents=True, exist_ok=True)
     data = json.dumps(manifest.to_json(), indent=1, sort_keys=True).encode() + b"\n"
-    with out.open("wb") as raw, gzip.GzipFile(fileobj=raw, mode="wb", mtime=0) as gz:
+    with out.open("wb") as raw, gzip.GzipFile(filename="", fileobj=raw, mode="wb", mtime=0) as gz:
         with tarfile.open(fileobj=gz, mode="w", format=tarfile.PAX_FORMAT) as tar:
             tar.addfile(info(MANIFEST_NAME, len(data)), io.BytesIO(data))
             for m in manifest.members:
@@ -374,7 +378,7 @@ def _mib(n: int) -> str:
 def open_submission(
     archive: str | os.PathLike[str],
     dest: str | os.PathLike[str],
-    limits: SubmissionLimits = SubmissionLimits(),
+    limits: SubmissionLimits = DEFAULT_LIMITS,
 ) -> Manifest:
     """Extract ``archive`` into the new folder ``dest`` (manifest at ``dest/submission.json``, members
     under ``dest/files/``), enforcing ``limits`` while streaming, then check the manifest against the
@@ -405,10 +409,11 @@ def _extract(path: Path, dest: Path, limits: SubmissionLimits) -> dict[str, tupl
     total = 0
     with path.open("rb") as raw, contextlib.ExitStack() as stack:
         try:
-            reader = stack.enter_context(_CappedReader(raw, limits.archive_bytes))
-            tar = stack.enter_context(
-                tarfile.open(fileobj=cast(IO[bytes], reader), mode="r|gz", tarinfo=_BoundedTarInfo)
-            )
+            # Our own gunzip (not mode "r|gz"): GzipFile.read(n) inflates at most n bytes at a time,
+            # where tarfile's own stream inflates each 10 KiB it reads whole (10 MiB of zeros).
+            reader = _CappedReader(raw, limits.archive_bytes)
+            gz = stack.enter_context(gzip.GzipFile(fileobj=cast(IO[bytes], reader), mode="rb"))
+            tar = stack.enter_context(tarfile.open(fileobj=gz, mode="r|", tarinfo=_BoundedTarInfo))
             for n, info in enumerate(tar, start=1):
                 if n > limits.members:
                     raise SubmissionError(

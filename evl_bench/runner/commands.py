@@ -1,4 +1,4 @@
-"""The ``evl-bench run`` and ``evl-bench agents`` subcommands.
+"""The ``evl-bench run``, ``evl-bench evaluate`` and ``evl-bench agents`` subcommands.
 
 ``register(subparsers)`` adds them to the CLI's parser; each sets ``func(args) -> int`` (the exit
 status). ``python -m evl_bench.runner.commands run ...`` runs them without the full CLI.
@@ -15,6 +15,7 @@ EXIT_ERROR = 2
 #: One line per subcommand (``evl-bench --help`` shows them without importing the runner).
 SUMMARIES = {
     "run": "run an agent on a task's episodes; one record per episode under --results",
+    "evaluate": "host: install a submission in a fresh venv and run it, sandboxed, on a challenge round",
     "agents": "list the installed agents with what they declare (privileged, deterministic)",
 }
 
@@ -31,7 +32,7 @@ def _positive(kind: type) -> Any:
 
 
 def register(subparsers: Any) -> None:
-    """Add the ``run`` and ``agents`` subcommands to an ``argparse`` subparsers object."""
+    """Add the ``run``, ``evaluate`` and ``agents`` subcommands to an ``argparse`` subparsers object."""
     from evl_bench.agents.sandbox import DEFAULT_EPISODE_BUDGET_S
     from evl_bench.runner.backends import BACKENDS
     from evl_bench.runner.episode import DEFAULT_ENV_MODULE
@@ -101,6 +102,7 @@ def register(subparsers: Any) -> None:
     # Hidden: a module with make() and get_task() standing in for evl_bench.env (tests use a fake).
     p.add_argument("--env-module", default=DEFAULT_ENV_MODULE, help=argparse.SUPPRESS)
     p.set_defaults(func=cmd_run)
+    register_evaluate(subparsers)
     a = subparsers.add_parser("agents", help=SUMMARIES["agents"], description=SUMMARIES["agents"] + ".")
     a.set_defaults(func=cmd_agents)
 
@@ -136,6 +138,64 @@ def cmd_run(args: argparse.Namespace) -> int:
     for line in summary.errors:  # an agent's error text is not markup
         console.print(f"  [red]failed[/red] {escape(line)}", highlight=False)
     return 1 if summary.n_error else 0
+
+
+def register_evaluate(subparsers: Any) -> None:
+    from evl_bench.challenge.submission import SubmissionLimits
+
+    limits = SubmissionLimits()
+    e = subparsers.add_parser(
+        "evaluate",
+        help=SUMMARIES["evaluate"],
+        description="The host's side of a challenge round: open the submission archive (at most "
+        f"{limits.archive_bytes >> 20} MiB, {limits.members} members, {limits.member_bytes >> 20} MiB a member and "
+        f"{limits.total_bytes >> 20} MiB uncompressed, regular files and folders only), check every file against "
+        "its manifest, count it against the round's submissions per agent, install it into a fresh venv "
+        "(its requirements from the package index) and run it sandboxed on the round's hidden episodes. "
+        "Tagged records go to <results>/<task>/<name>/challenge-<round>.jsonl, the submission count to "
+        "<results>/challenges/<round>/submissions.jsonl.",
+    )
+    e.add_argument("submission", metavar="SUBMISSION", help="the archive made by `evl-bench submit`")
+    e.add_argument("--round", required=True, help="the round id (tasks/challenges/<round>.json)")
+    e.add_argument(
+        "--secret-file",
+        required=True,
+        metavar="F",
+        help="the round's secret (made by `evl-bench challenge new`)",
+    )
+    e.add_argument("--results", default="results", help="results folder (default: results)")
+    e.add_argument("--workers", type=_positive(int), default=1, help="episodes run in parallel (default 1)")
+    e.add_argument("--no-progress", action="store_true", help="no progress display")
+    e.set_defaults(func=cmd_evaluate)
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.markup import escape
+
+    from evl_bench.challenge.submission import SubmissionError
+    from evl_bench.runner.evaluate import evaluate
+    from evl_bench.runner.run import RunError
+
+    console = Console(stderr=True)
+    try:
+        done = evaluate(
+            args.submission, args.round, args.secret_file, args.results, args.workers,
+            progress=not args.no_progress, console=console,
+        )  # fmt: skip
+    except (SubmissionError, RunError, OSError) as e:
+        console.print(f"[red]error:[/red] {escape(str(e))}", highlight=False, soft_wrap=True)
+        return EXIT_ERROR
+    s = done.summary
+    console.print(
+        f"{done.manifest.name} {done.manifest.version} (submission {done.ledger_entry['n']}, "
+        f"{done.agent.identity['sha256']}): {s.n_run} episodes in {s.seconds:.1f} s, {s.n_ok} ok, "
+        f"{s.n_error} failed -> {s.path}",
+        highlight=False,
+    )
+    for line in s.errors:
+        console.print(f"  [red]failed[/red] {escape(line)}", highlight=False)
+    return 1 if s.n_error else 0
 
 
 def describe_agents() -> list[dict[str, str]]:

@@ -1,0 +1,78 @@
+"""The host's side of a submission: ``evaluate(archive, round_id, secret_file)`` opens the archive
+under its limits, checks it, counts it against the round's submission limit, installs it into a
+fresh virtual environment and runs it, sandboxed, on the round's hidden episodes; the runner writes
+tagged records under ``<results>/<task>/<name>/challenge-<round>.jsonl``.
+
+The venv lives in a work folder outside the results folder (the sandbox hides that folder from the
+agent), by default a temporary one removed afterwards.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from evl_bench.challenge.submission import (
+    DEFAULT_LIMITS,
+    InstalledAgent,
+    Manifest,
+    SubmissionLimits,
+    install,
+    ledger_path,
+    open_submission,
+    record_submission,
+)
+from evl_bench.runner.run import RunConfig, RunSummary, run
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    manifest: Manifest
+    agent: InstalledAgent
+    ledger_entry: dict[str, Any]
+    summary: RunSummary
+
+
+def _load_round(round_id: str, secret_file: str | os.PathLike[str]) -> Any:
+    from evl_bench.challenge.rounds import load_round
+
+    return load_round(round_id, secret_file=secret_file)
+
+
+def evaluate(
+    archive: str | os.PathLike[str],
+    round_id: str,
+    secret_file: str | os.PathLike[str],
+    results_dir: str | os.PathLike[str] = "results",
+    workers: int = 1,
+    *,
+    limits: SubmissionLimits = DEFAULT_LIMITS,
+    work_dir: str | os.PathLike[str] | None = None,
+    progress: bool = True,
+    sandbox: bool = True,
+    console: Any = None,
+    load_round: Callable[[str, str | os.PathLike[str]], Any] = _load_round,
+    run_fn: Callable[..., RunSummary] = run,
+) -> Evaluation:
+    """Open, check, count, install and run one submission on round ``round_id`` (see the module
+    docstring). SubmissionError for the archive or the limit, RunError for the run, and the round's
+    own errors for a missing round or a wrong secret, each before anything is installed."""
+    with tempfile.TemporaryDirectory(prefix="evl-evaluate-") as tmp:
+        work = Path(work_dir) if work_dir is not None else Path(tmp)
+        manifest = open_submission(archive, work / "submission", limits)
+        rnd = load_round(round_id, secret_file)  # a wrong secret fails before the submission counts
+        entry = record_submission(
+            ledger_path(results_dir, round_id), round_id, manifest, rnd.submission_limit
+        )
+        agent = install(manifest, work)
+        config = RunConfig(
+            agent=agent.agent_spec, task_id=rnd.task_id, split=f"challenge:{round_id}",
+            secret_file=str(secret_file), identity=agent.identity, agent_python=agent.python,
+            name=manifest.name, workers=workers, results_dir=results_dir, progress=progress, sandbox=sandbox,
+        )  # fmt: skip
+        summary = run_fn(config, console=console) if console is not None else run_fn(config)
+        return Evaluation(manifest, agent, entry, summary)
