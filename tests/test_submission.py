@@ -434,3 +434,52 @@ def test_evaluate_refuses_a_missing_or_hostile_submission_in_one_line(tmp_path: 
     _one_line_error(_cli("evaluate", str(tmp_path / "none.tar.gz"), *args), "no such submission file")
     bomb = tar_gz(tmp_path / "bad.tar.gz", [*valid_entries(GOOD), _link("ln", tarfile.SYMTYPE, "/etc")])
     _one_line_error(_cli("evaluate", str(bomb), *args), "symbolic link")
+
+
+# --- evaluate ---------------------------------------------------------------------------------
+
+
+def test_evaluate_opens_counts_installs_and_runs_the_submission(packed: Path, tmp_path: Path):
+    from evl_bench.runner.evaluate import evaluate
+    from evl_bench.runner.run import RunSummary
+
+    secret = tmp_path / "r1.secret"
+    secret.write_text("ab" * 32 + "\n")
+    rnd = SimpleNamespace(task_id="evl/TinyFixedSteps-v0", submission_limit=2)
+    rounds: list[tuple[str, str]] = []
+    configs = []
+
+    def load_round(round_id, secret_file):
+        rounds.append((round_id, str(secret_file)))
+        return rnd
+
+    def fake_run(config):
+        assert Path(config.agent_python).is_file() and Path(config.agent.partition(":")[0]).is_file()
+        configs.append(config)
+        return RunSummary(path=tmp_path / "records.jsonl", agent=config.name)
+
+    results = tmp_path / "results"
+    kw = {"results_dir": results, "load_round": load_round, "run_fn": fake_run, "progress": False}
+    done = evaluate(packed, "r1", secret, workers=2, work_dir=tmp_path / "work", **kw)
+    (c,) = configs
+    assert (c.task_id, c.split, c.name, c.workers, c.secret_file) == (
+        "evl/TinyFixedSteps-v0", "challenge:r1", "weights-agent", 2, str(secret)
+    )  # fmt: skip
+    assert (c.agent, c.agent_python, c.identity) == (
+        done.agent.agent_spec,
+        done.agent.python,
+        done.agent.identity,
+    )
+    assert done.agent.identity["sha256"] == "sha256:" + done.manifest.code_sha256
+    assert done.ledger_entry["n"] == 1 and rounds == [("r1", str(secret))]
+    assert evaluate(packed, "r1", secret, **kw).ledger_entry["n"] == 2  # in a temporary work folder
+    with pytest.raises(SubmissionError, match="used its 2 submissions"):
+        evaluate(packed, "r1", secret, **kw)
+    assert len(configs) == 2  # the refused one never ran
+
+    def wrong_secret(round_id, secret_file):
+        raise ValueError("the secret does not match the round's commitment")
+
+    with pytest.raises(ValueError, match="commitment"):
+        evaluate(packed, "r2", secret, **{**kw, "load_round": wrong_secret})
+    assert not ledger_path(results, "r2").exists()  # nothing counted
