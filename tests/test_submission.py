@@ -33,7 +33,8 @@ from evl_bench.challenge.submission import (
 )
 
 MiB = 1 << 20
-AGENT = """from pathlib import Path
+AGENT = """import sys
+from pathlib import Path
 
 
 class WeightsAgent:
@@ -342,6 +343,9 @@ def test_the_submission_limit_holds_per_agent_and_round(packed: Path, tmp_path: 
     lines = [json.loads(line) for line in ledger.read_text().splitlines()]
     assert [d["name"] for d in lines] == ["weights-agent", "weights-agent", "other-agent"]
     assert sub.submissions_used(ledger, "weights-agent") == 2
+    from evl_bench.runner.records import find_results_files
+
+    assert find_results_files(tmp_path / "results") == []  # a ledger is not a results file
 
 
 # --- install ----------------------------------------------------------------------------------
@@ -459,7 +463,7 @@ def test_evaluate_opens_counts_installs_and_runs_the_submission(packed: Path, tm
         return RunSummary(path=tmp_path / "records.jsonl", agent=config.name)
 
     results = tmp_path / "results"
-    kw = {"results_dir": results, "load_round": load_round, "run_fn": fake_run, "progress": False}
+    kw = {"results_dir": results, "get_round": load_round, "run_fn": fake_run, "progress": False}
     done = evaluate(packed, "r1", secret, workers=2, work_dir=tmp_path / "work", **kw)
     (c,) = configs
     assert (c.task_id, c.split, c.name, c.workers, c.secret_file) == (
@@ -481,5 +485,41 @@ def test_evaluate_opens_counts_installs_and_runs_the_submission(packed: Path, tm
         raise ValueError("the secret does not match the round's commitment")
 
     with pytest.raises(ValueError, match="commitment"):
-        evaluate(packed, "r2", secret, **{**kw, "load_round": wrong_secret})
+        evaluate(packed, "r2", secret, **{**kw, "get_round": wrong_secret})
     assert not ledger_path(results, "r2").exists()  # nothing counted
+
+
+@pytest.mark.render
+def test_a_submission_evaluated_end_to_end_on_a_tiny_round(tmp_path: Path, monkeypatch):
+    """submit -> evaluate on a one-episode round of the tiny task: the agent runs sandboxed from its
+    venv, and the tagged record carries the submission's identity."""
+    from evl_bench.agents.sandbox import sandbox_problem
+    from evl_bench.challenge.rounds import new_round
+    from evl_bench.challenge.tags import check_tag
+    from evl_bench.runner.evaluate import evaluate
+
+    if sandbox_problem() is not None:
+        pytest.skip(f"no sandbox here: {sandbox_problem()}")
+    monkeypatch.setenv("EVL_ROUNDS_DIR", str(tmp_path / "rounds"))
+    secret = bytes(range(32))
+    rnd, secret_file = new_round(
+        "sub1", "evl/TinyFixedSteps-v0", 1, 1, tmp_path / "secrets" / "sub1.secret", secret=secret
+    )
+    folder = tmp_path / "plugin"
+    (folder / "weights").mkdir(parents=True)
+    (folder / "agent.py").write_text(
+        AGENT.replace("        pass\n", '        print("prefix", sys.prefix, flush=True)\n')
+    )
+    (folder / "weights" / "w.txt").write_text("3\n")
+    archive = pack(folder / "agent.py", tmp_path / "s.tar.gz", "weights-agent", "1.0", include=["weights"])
+    results = tmp_path / "results"
+    done = evaluate(archive, "sub1", secret_file, results, progress=False, work_dir=tmp_path / "work")
+    assert done.summary.n_ok == 1, done.summary.errors
+    assert done.summary.path == results / "evl__TinyFixedSteps-v0" / "weights-agent" / "challenge-sub1.jsonl"
+    (record,) = [json.loads(line) for line in done.summary.path.read_text().splitlines()]
+    assert record["agent_identity"] == done.agent.identity and record["split"] == "challenge:sub1"
+    assert check_tag(secret, record) and record["round"]["commitment"] == rnd.commitment
+    assert set(record["actions"]) == {3}  # the weights file said RotateLeft
+    log = (done.summary.path.parent / "logs" / "challenge-sub1-0.log").read_text()
+    assert f"prefix {tmp_path / 'work' / 'venv'}" in log  # the venv's interpreter ran the agent
+    assert ledger_path(results, "sub1").read_text().count("\n") == 1

@@ -173,6 +173,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.markup import escape
 
+    from evl_bench.challenge.rounds import RoundError
     from evl_bench.challenge.submission import SubmissionError
     from evl_bench.runner.evaluate import evaluate
     from evl_bench.runner.run import RunError
@@ -183,7 +184,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
             args.submission, args.round, args.secret_file, args.results, args.workers,
             progress=not args.no_progress, console=console,
         )  # fmt: skip
-    except (SubmissionError, RunError, OSError) as e:
+    except (SubmissionError, RoundError, RunError, OSError) as e:
         console.print(f"[red]error:[/red] {escape(str(e))}", highlight=False, soft_wrap=True)
         return EXIT_ERROR
     s = done.summary

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from evl_bench.challenge.rounds import Round, load_round, round_task
 from evl_bench.challenge.submission import (
     DEFAULT_LIMITS,
     InstalledAgent,
@@ -37,10 +38,11 @@ class Evaluation:
     summary: RunSummary
 
 
-def _load_round(round_id: str, secret_file: str | os.PathLike[str]) -> Any:
-    from evl_bench.challenge.rounds import load_round
-
-    return load_round(round_id, secret_file=secret_file)
+def _load_round(round_id: str, secret_file: str | os.PathLike[str]) -> Round:
+    """The round with its secret, checked against its commitment and against the task version."""
+    rnd = load_round(round_id, secret_file)
+    round_task(rnd)
+    return rnd
 
 
 def evaluate(
@@ -55,16 +57,17 @@ def evaluate(
     progress: bool = True,
     sandbox: bool = True,
     console: Any = None,
-    load_round: Callable[[str, str | os.PathLike[str]], Any] = _load_round,
+    get_round: Callable[[str, str | os.PathLike[str]], Any] = _load_round,
     run_fn: Callable[..., RunSummary] = run,
 ) -> Evaluation:
     """Open, check, count, install and run one submission on round ``round_id`` (see the module
-    docstring). SubmissionError for the archive or the limit, RunError for the run, and the round's
-    own errors for a missing round or a wrong secret, each before anything is installed."""
+    docstring). SubmissionError for the archive or the limit, RoundError for a missing round or a
+    wrong secret (before the submission counts), RunError for the run. ``get_round`` and ``run_fn``
+    stand in for the round loader and ``run`` in tests."""
     with tempfile.TemporaryDirectory(prefix="evl-evaluate-") as tmp:
         work = Path(work_dir) if work_dir is not None else Path(tmp)
         manifest = open_submission(archive, work / "submission", limits)
-        rnd = load_round(round_id, secret_file)  # a wrong secret fails before the submission counts
+        rnd = get_round(round_id, secret_file)  # a wrong secret fails before the submission counts
         entry = record_submission(
             ledger_path(results_dir, round_id), round_id, manifest, rnd.submission_limit
         )

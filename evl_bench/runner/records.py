@@ -336,13 +336,13 @@ def read_results_file(path: str | os.PathLike, data: bytes | None = None) -> lis
 
 
 def find_results_files(root: str | os.PathLike) -> list[Path]:
-    """Every ``*.jsonl`` results file under ``root``, sorted by relative path (a stable order)."""
+    """Every ``*.jsonl`` results file under ``root``, sorted by relative path (a stable order); not
+    the submission ledgers under ``root/challenges/`` (``evl_bench.challenge.submission.ledger_path``)."""
     root = Path(root)
     if not root.is_dir():
         raise RecordError(f"{root}: no such results directory")
-    return sorted(
-        (p for p in root.rglob("*.jsonl") if p.is_file()), key=lambda p: p.relative_to(root).as_posix()
-    )
+    found = (p for p in root.rglob("*.jsonl") if p.is_file() and p.relative_to(root).parts[0] != "challenges")
+    return sorted(found, key=lambda p: p.relative_to(root).as_posix())
 
 
 def load_records(paths: Iterable[str | os.PathLike]) -> list[dict[str, Any]]:
