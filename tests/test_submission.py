@@ -423,7 +423,10 @@ def test_submit_on_the_command_line(plugin: Path, tmp_path: Path):
     _one_line_error(bad_req, "PEP 508")
 
 
-def test_evaluate_refuses_a_missing_or_hostile_submission_in_one_line(tmp_path: Path):
+def test_evaluate_refuses_a_missing_or_hostile_submission_or_an_unknown_round_in_one_line(
+    tmp_path: Path, packed: Path, monkeypatch
+):
+    monkeypatch.setenv("EVL_ROUNDS_DIR", str(tmp_path / "rounds"))
     secret = tmp_path / "s.secret"
     secret.write_text("0" * 64 + "\n")
     args = (
@@ -438,6 +441,8 @@ def test_evaluate_refuses_a_missing_or_hostile_submission_in_one_line(tmp_path: 
     _one_line_error(_cli("evaluate", str(tmp_path / "none.tar.gz"), *args), "no such submission file")
     bomb = tar_gz(tmp_path / "bad.tar.gz", [*valid_entries(GOOD), _link("ln", tarfile.SYMTYPE, "/etc")])
     _one_line_error(_cli("evaluate", str(bomb), *args), "symbolic link")
+    _one_line_error(_cli("evaluate", str(packed), *args), "no round 'r1'")
+    assert not ledger_path(tmp_path / "results", "r1").exists()
 
 
 # --- evaluate ---------------------------------------------------------------------------------
