@@ -15,7 +15,10 @@ def test_built_package_contains_the_task_registry_and_the_shipped_policy(tmp_pat
     tasks = sorted(p.name for p in (ROOT / "tasks").glob("*.json"))
     assert tasks and sorted(p.name for p in (lib / "evl_bench" / "tasks").glob("*.json")) == tasks
     rounds = sorted(p.name for p in (ROOT / "tasks" / "challenges").glob("*.json"))
-    assert rounds and sorted(p.name for p in (lib / "evl_bench" / "tasks" / "challenges").glob("*.json")) == rounds
+    assert (
+        rounds
+        and sorted(p.name for p in (lib / "evl_bench" / "tasks" / "challenges").glob("*.json")) == rounds
+    )
     shipped = lib / "evl_bench" / "rl" / "weights"
     for f in ("rl-agent/policy.zip", "rl-agent/rl_meta.json", "rl-agent/backbone.pt", "backbone-train.pt"):
         assert (shipped / f).is_file(), f
