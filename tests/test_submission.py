@@ -485,6 +485,11 @@ def test_evaluate_opens_counts_installs_and_runs_the_submission(packed: Path, tm
     with pytest.raises(SubmissionError, match="used its 2 submissions"):
         evaluate(packed, "r1", secret, **kw)
     assert len(configs) == 2  # the refused one never ran
+    resumed = evaluate(packed, "r1", secret, **kw, resume=True)  # finishing the last one counts nothing
+    assert configs[-1].resume and resumed.ledger_entry["n"] == 2 and len(configs) == 3
+    assert len(ledger_path(results, "r1").read_text().splitlines()) == 2
+    with pytest.raises(SubmissionError, match="was not this submission"):
+        evaluate(packed, "r3", secret, **kw, resume=True)  # never evaluated there
 
     def wrong_secret(round_id, secret_file):
         raise ValueError("the secret does not match the round's commitment")

@@ -639,6 +639,15 @@ def submissions_used(ledger: str | os.PathLike[str], name: str) -> int:
         return sum(1 for line in f if line.strip() and json.loads(line).get("name") == name)
 
 
+def last_submission(ledger: str | os.PathLike[str], name: str) -> dict[str, Any] | None:
+    """The ledger's last entry of agent ``name`` (None if it has none)."""
+    path = Path(ledger)
+    if not path.exists():
+        return None
+    entries = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    return next((e for e in reversed(entries) if e.get("name") == name), None)
+
+
 def record_submission(
     ledger: str | os.PathLike[str], round_id: str, manifest: Manifest, limit: int
 ) -> dict[str, Any]:

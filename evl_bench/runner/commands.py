@@ -166,6 +166,11 @@ def register_evaluate(subparsers: Any) -> None:
     e.add_argument("--results", default="results", help="results folder (default: results)")
     e.add_argument("--workers", type=_positive(int), default=1, help="episodes run in parallel (default 1)")
     e.add_argument("--no-progress", action="store_true", help="no progress display")
+    e.add_argument(
+        "--resume",
+        action="store_true",
+        help="finish an interrupted evaluation of this same submission (it does not count again)",
+    )
     e.set_defaults(func=cmd_evaluate)
 
 
@@ -182,7 +187,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     try:
         done = evaluate(
             args.submission, args.round, args.secret_file, args.results, args.workers,
-            progress=not args.no_progress, console=console,
+            progress=not args.no_progress, console=console, resume=args.resume,
         )  # fmt: skip
     except (SubmissionError, RoundError, RunError, OSError) as e:
         console.print(f"[red]error:[/red] {escape(str(e))}", highlight=False, soft_wrap=True)

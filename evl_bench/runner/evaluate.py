@@ -21,8 +21,10 @@ from evl_bench.challenge.submission import (
     DEFAULT_LIMITS,
     InstalledAgent,
     Manifest,
+    SubmissionError,
     SubmissionLimits,
     install,
+    last_submission,
     ledger_path,
     open_submission,
     record_submission,
@@ -59,23 +61,34 @@ def evaluate(
     console: Any = None,
     get_round: Callable[[str, str | os.PathLike[str]], Any] = _load_round,
     run_fn: Callable[..., RunSummary] = run,
+    resume: bool = False,
 ) -> Evaluation:
     """Open, check, count, install and run one submission on round ``round_id`` (see the module
     docstring). SubmissionError for the archive or the limit, RoundError for a missing round or a
     wrong secret (before the submission counts), RunError for the run. ``get_round`` and ``run_fn``
-    stand in for the round loader and ``run`` in tests."""
+    stand in for the round loader and ``run`` in tests. ``resume``: finish an interrupted evaluation
+    of the same submission (the agent's last ledger entry has its sha256): it does not count again,
+    and only the episodes missing from its results file run."""
     with tempfile.TemporaryDirectory(prefix="evl-evaluate-") as tmp:
         work = Path(work_dir) if work_dir is not None else Path(tmp)
         manifest = open_submission(archive, work / "submission", limits)
         rnd = get_round(round_id, secret_file)  # a wrong secret fails before the submission counts
-        entry = record_submission(
-            ledger_path(results_dir, round_id), round_id, manifest, rnd.submission_limit
-        )
+        ledger = ledger_path(results_dir, round_id)
+        if resume:
+            entry = last_submission(ledger, manifest.name)
+            if entry is None or entry["sha256"] != "sha256:" + manifest.code_sha256:
+                raise SubmissionError(
+                    f"--resume: the last evaluation of {manifest.name!r} in round {round_id} was not this "
+                    "submission; evaluate it without --resume"
+                )
+        else:
+            entry = record_submission(ledger, round_id, manifest, rnd.submission_limit)
         agent = install(manifest, work)
         config = RunConfig(
             agent=agent.agent_spec, task_id=rnd.task_id, split=f"challenge:{round_id}",
             secret_file=str(secret_file), identity=agent.identity, agent_python=agent.python,
             name=manifest.name, workers=workers, results_dir=results_dir, progress=progress, sandbox=sandbox,
+            resume=resume,
         )  # fmt: skip
         summary = run_fn(config, console=console) if console is not None else run_fn(config)
         return Evaluation(manifest, agent, entry, summary)
