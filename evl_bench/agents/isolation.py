@@ -49,6 +49,7 @@ from evl_bench.agents.sandbox import (
     rlimits,
     seccomp_filter,
     set_limits,
+    venv_binds,
 )
 
 __all__ = [
@@ -214,7 +215,7 @@ class AgentProcess:
         python = sys.executable
         if self.sandbox.python is not None:  # another environment (a submission's venv): bound whole
             python = self.sandbox.python
-            binds.append(Path(python).absolute().parent.parent)
+            binds += venv_binds(python)
         boot = "import sys; from evl_bench.agents.child import main; sys.exit(main(sys.argv))"
         argv = [python, "-B", "-s", "-c", boot, str(fd), json.dumps(asdict(ref))]
         if not sandboxed:

@@ -223,6 +223,23 @@ def importable_parts(folder: Path) -> list[Path]:
     return out
 
 
+def venv_binds(python: str) -> list[Path]:
+    """What the sandbox binds for an agent run by another environment's interpreter (a submission's
+    venv): the environment whole, and the importable parts of every folder its ``.pth`` files add
+    (the host's packages, an editable checkout), as for the host's own ``sys.path`` folders."""
+    venv = Path(python).absolute().parent.parent
+    binds = [venv]
+    for pth in sorted(venv.glob("lib/python*/site-packages/*.pth")):
+        try:
+            lines = pth.read_text().splitlines()
+        except OSError:
+            continue
+        for line in (x.strip() for x in lines):
+            if line and not line.startswith(("#", "import ", "import\t")) and Path(line).is_dir():
+                binds += importable_parts(Path(line).resolve())
+    return binds
+
+
 def _importable_name(p: Path) -> bool:
     return p.suffix in (".py", ".so", ".pth") or p.is_dir()
 

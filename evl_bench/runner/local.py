@@ -146,7 +146,9 @@ def next_episode(
 
 def house_of(job: Job, split: str, episode: int) -> House:
     """The house of an episode (its seed, from the task's episode address), or the episode itself
-    for an environment whose tasks do not say."""
+    for an environment whose tasks do not say. A challenge round's episodes: the round's own house."""
+    if job.challenge is not None and split == job.challenge.split:
+        return job.challenge.episode_address(episode)[0]
     task = env_module(job.env_module).get_task(job.task_id)
     address = getattr(task, "episode_address", None)
     return address(split, episode)[0] if address is not None else (split, episode)
