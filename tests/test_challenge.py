@@ -169,3 +169,35 @@ def test_the_sandboxed_agent_cannot_reach_the_secret(tmp_path, rounds_dir):
     assert (record["house_seed"], record["start_index"]) == rnd.episode_address(0)
     assert int(json.loads(seen["info"]["seed"])) == rnd.agent_seed(0)
     assert os.environ.get("HOME") and "EVL" not in " ".join(seen["env"])
+
+
+def test_the_workers_schedule_a_rounds_episodes_by_the_rounds_houses(tmp_path, rounds_dir):
+    """With several workers the local backend groups episodes by house; a round's house comes from
+    the round (the task spec does not know the split)."""
+    from evl_bench.agents.plugins import resolve
+    from evl_bench.runner.episode import Job
+    from evl_bench.runner.local import house_of
+
+    rnd, _ = make(tmp_path, houses=2, starts=2)
+    job = Job(agent=resolve("random"), agent_name="random", task_id=TINY, task_hash=rnd.task_hash,
+              privileged=frozenset(), challenge=rnd)  # fmt: skip
+    houses = [house_of(job, rnd.split, e) for e in range(4)]
+    assert houses[0] == houses[1] == rnd.house_seeds()[0] != houses[2] == houses[3] == rnd.house_seeds()[1]
+    assert house_of(job, "val", 0) == get_task(TINY).episode_address("val", 0)[0]
+    assert job.agent_seed(rnd.split, 1) == rnd.agent_seed(1) != job.agent_seed("val", 1)
+
+
+def test_a_venv_agent_gets_what_its_pth_files_add_and_nothing_else_of_those_folders(tmp_path):
+    from evl_bench.agents.sandbox import venv_binds
+
+    checkout = tmp_path / "checkout"
+    for pkg in ("pkg_a", "pkg_b"):
+        (checkout / pkg).mkdir(parents=True)
+        (checkout / pkg / "__init__.py").write_text("")
+    (checkout / "results").mkdir()
+    (checkout / "notes.txt").write_text("private")
+    site = tmp_path / "venv" / "lib" / "python3.11" / "site-packages"
+    site.mkdir(parents=True)
+    (site / "_host.pth").write_text(f"# host\nimport os\n{checkout}\n{tmp_path / 'missing'}\n")
+    binds = venv_binds(str(tmp_path / "venv" / "bin" / "python"))
+    assert binds == [tmp_path / "venv", checkout.resolve() / "pkg_a", checkout.resolve() / "pkg_b"]
