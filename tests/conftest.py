@@ -3,7 +3,8 @@
 - ``load_script``: a script of the repository that is not a package module (``benchmarks/...``,
   ``scripts/...``) loaded as a module, once per session, so that its pure parts can be tested.
 - ``make_record``: a valid, finished ``EpisodeRecord`` of ``evl/FixedSteps-v0`` val, any field
-  overridden by keyword (``make_record(3, agent="bounce", task_hash=h)``).
+  overridden by keyword (``make_record(3, agent="bounce", task_hash=h)``); it passes the record-level
+  cheap checks (``evl_bench.scoring.checks``: metrics and counts equal the curve's last point).
 
 ``tests/`` and ``tests/plugins/`` go on ``sys.path`` here, once: the fake environments (``fake_env``,
 ``rl_fake_env``) and the test plugins are imported by name, also by the runner's worker processes.
@@ -59,8 +60,12 @@ def _record(episode: int = 0, **fields: Any) -> EpisodeRecord:
         task_id="evl/FixedSteps-v0", task_hash="h1", split="val", agent="a", episode=episode
     )
     base.update(metrics={"miou": 0.5, "acc": 0.75, "miou_top10": 0.5}, n_annotations=3, n_steps=10)
-    base.update(curve=[{"step": 1, "n_ann": 1, "n_coll": 0, "miou": 0.1, "acc": 0.2}])
+    base.update(curve=[{"step": 0, "n_ann": 0, "n_coll": 0, "miou": 0.1, "acc": 0.2},
+                       {"step": 10, "n_ann": 3, "n_coll": 0, "miou": 0.5, "acc": 0.75}])  # fmt: skip
     base.update(agent_identity=dict(IDENTITY, name=fields.get("agent", "a")))
+    # a trajectory that gives the counts and the curve: three annotations, then seven moves
+    base.update(actions=[5, 5, 5] + [0] * 7, poses=[[0.0, 0.0, 0.0]] * 10, start_pose=[0.0, 0.0, 0.0],
+                annotated_steps=[1, 2, 3], collected_steps=[])  # fmt: skip
     base.update(fields)
     return EpisodeRecord(**base)
 

@@ -28,7 +28,8 @@ FS, FB = "evl/FixedSteps-v0", "evl/FixedBudget-v0"
 def rec(agent: str, episode: int, miou: float = 0.5, acc: float = 0.5, *, task_id: str = FS, split: str = "val",
         n_ann: int = 4, n_coll: int = 2, n_steps: int = 256, curve: list[tuple] | None = None,
         status: str = "ok", privileged: tuple[str, ...] = (), task_hash: str = "h1") -> dict:  # fmt: skip
-    """A record; ``curve`` as (step, n_ann, miou, acc) tuples, by default (0, 0, 0, 0) then the final point."""
+    """A record; ``curve`` as (step, n_ann, miou, acc) tuples, by default (0, 0, 0, 0) then the final point
+    (its n_coll is the record's, as the cheap checks require of the last point)."""
     if status == "error":
         return EpisodeRecord(task_id, task_hash, split, episode, agent, status="error", error="boom",
                              privileged=list(privileged), agent_identity=identity(agent)).to_dict()  # fmt: skip
@@ -36,8 +37,9 @@ def rec(agent: str, episode: int, miou: float = 0.5, acc: float = 0.5, *, task_i
     return EpisodeRecord(
         task_id, task_hash, split, episode, agent, metrics={"miou": miou, "acc": acc, "miou_top10": miou},
         n_annotations=n_ann, n_collects=n_coll, n_steps=n_steps, privileged=list(privileged),
-        curve=[{"step": s, "n_ann": a, "n_coll": 0, "miou": m, "acc": c} for s, a, m, c in pts],
-        agent_identity=identity(agent),
+        curve=[{"step": s, "n_ann": a, "n_coll": n_coll if i == len(pts) - 1 else 0, "miou": m, "acc": c}
+               for i, (s, a, m, c) in enumerate(pts)],
+        agent_identity=identity(agent), schema_version=1,  # no trajectory: a v1 record
     ).to_dict()  # fmt: skip
 
 

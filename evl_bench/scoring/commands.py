@@ -36,12 +36,14 @@ def _leaderboard_command(args: argparse.Namespace) -> str:
 def cmd_leaderboard(args: argparse.Namespace, task_hash: Callable[[str], str] | None = None) -> int:
     from evl_bench.scoring.curves import write_curves
     from evl_bench.scoring.leaderboard import load_results, render_leaderboard, sync_file
+    from evl_bench.scoring.verified import verified_rows
 
     path = Path(args.out) if args.out else Path(args.results) / "LEADERBOARD.md"
     command = _leaderboard_command(args)
     try:
         records, verified = load_results(args.results, args.bundle, task_hash)
-        text = render_leaderboard(records, verified, command, n_boot=args.n_boot)
+        rows = verified_rows(args.results, records)
+        text = render_leaderboard(records, verified, command, n_boot=args.n_boot, verified=rows)
         same = sync_file(path, text, args.check)
         for p in write_curves(records, args.curves, n_boot=args.n_boot) if args.curves else []:
             print(f"wrote {p}")

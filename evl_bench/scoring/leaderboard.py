@@ -1,10 +1,18 @@
 """``results/LEADERBOARD.md``, generated from result files only.
 
-The markdown depends on nothing but the records (and the verified bundles): no time stamps, no
-paths that differ between machines, sorted orders everywhere, so that regenerating it from the same
-files gives the same bytes. One section per (task, split); within it the agents that use the floor
-plan (full spatial knowledge, like the paper's space filler) are listed apart from the comparable
-ones.
+The markdown depends on nothing but the records (and the verified bundles, the round files and the
+``verified-*.json`` files of ``evl-bench verify --write``): no time stamps, no paths that differ
+between machines, sorted orders everywhere, so that regenerating it from the same files gives the
+same bytes. Two kinds of rows, in two parts (docs/leaderboard.md has the threat model):
+
+- *Official*: records of a challenge round (split ``challenge:<id>``) whose tags check with the
+  round's revealed secret and whose agents ran in the sandbox.
+- *Self-reported*: public-split records, checked by the cheap checks (``scoring.checks``) and marked
+  "verified by replay" where ``verify --write`` recorded an exact replay of every current record.
+
+One section per (task, split); within it the agents that use the floor plan (full spatial
+knowledge, like the paper's space filler) are ranked apart from the comparable ones, and agents
+whose records miss episodes of the split are listed apart, unranked, as incomplete.
 """
 
 from __future__ import annotations
@@ -18,9 +26,11 @@ import pandas as pd
 
 from evl_bench.env.tasks import FIXED_BUDGET, FIXED_STEPS
 from evl_bench.runner.records import RecordError, find_results_files, read_results_file
-from evl_bench.scoring import stats
+from evl_bench.scoring import checks, stats
 from evl_bench.scoring.bundle import MANIFEST, Bundle, check_task_hash, verify_bundle
+from evl_bench.scoring.official import partition
 from evl_bench.scoring.tables import AUC_HORIZON, PROTOCOLS, format_table, protocol_of, sections, summarize
+from evl_bench.scoring.verified import verified_rows
 
 MAP_KEYS = frozenset({"floor_plan"})
 PROTOCOL_TITLES = {FIXED_STEPS: "fixed episode length (the paper's Table 1)",
@@ -36,8 +46,11 @@ def load_results(
     """All records under ``results_dir`` plus those of the verified ``bundles``.
 
     Directories that hold a ``manifest.json`` are bundles and are skipped in ``results_dir`` (pass
-    them with ``bundles``). Raises RecordError when one (task, split, agent) comes from two files,
-    or, with ``task_hash``, when a file was made with a task version that is no longer current.
+    them with ``bundles``). Every file passes the cheap checks (``scoring.checks``) first. Raises
+    RecordError when a record breaks one (naming the file, line and check), when one (task, split,
+    agent) comes from two files, when a record repeats another agent's outcome under another
+    privileged set, or, with ``task_hash``, when a file was made with a task version that is no
+    longer current.
     """
     root = Path(results_dir)
     records: list[dict[str, Any]] = []
@@ -55,7 +68,9 @@ def load_results(
     for p in find_results_files(root):
         if any((root / d / MANIFEST).is_file() for d in list(p.relative_to(root).parents)[:-1]):
             continue  # inside a bundle directory
-        recs = read_results_file(p)
+        data = p.read_bytes()
+        recs = read_results_file(p, data=data)
+        checks.check_results_data(str(p), data)
         if recs and task_hash is not None:
             check_task_hash(recs[0]["task_id"], recs[0]["task_hash"], task_hash, str(p))
         add(recs, p.relative_to(root).as_posix())
@@ -64,6 +79,12 @@ def load_results(
         bundle = verify_bundle(b, task_hash)
         add(bundle.records, f"bundle {bundle.agent} ({bundle.digest[:12]})")
         verified.append(bundle)
+    relabelled = checks.relabel_problems(records)
+    if relabelled:
+        raise RecordError(
+            f"check relabel: {relabelled[0]}"
+            + (f" (and {len(relabelled) - 1} more)" if len(relabelled) > 1 else "")
+        )
     return records, sorted(verified, key=lambda b: (b.agent, b.digest))
 
 
@@ -77,25 +98,37 @@ def markdown_table(df: pd.DataFrame) -> str:
     return "\n".join("| " + " | ".join(_cell(str(c)) for c in row) + " |" for row in rows) + "\n"
 
 
-def _split_size_note(task_id: str, split: str) -> str:
-    """' The split has N episodes ...' for a registered task (rows counting fewer are unfinished)."""
-    from evl_bench.env.tasks import get_task
-
-    try:
-        n = get_task(task_id).num_episodes(split)
-    except (KeyError, ValueError):
+def _split_size_note(n: int | None) -> str:
+    """' The split has N episodes ...' where its size is known (agents with fewer are listed apart)."""
+    if n is None:
         return ""
-    return f" The split has {n} episodes: a row counting fewer is unfinished, compare such rows with `evl-bench score --reference`."
+    return (
+        f" The split has {n} episodes: agents whose records score fewer are listed apart as incomplete and "
+        "not ranked; compare them with `evl-bench score --reference --episodes`."
+    )
 
 
 ISOLATION_TITLES = {"bwrap": "sandbox"}
 
 
 def section_markdown(
-    records: list[dict[str, Any]], n_boot: int = stats.N_BOOT, seed: int = stats.SEED
+    records: list[dict[str, Any]],
+    n_boot: int = stats.N_BOOT,
+    seed: int = stats.SEED,
+    verified: frozenset[tuple[str, str, str]] = frozenset(),
+    level: int = 2,
 ) -> str:
-    """The markdown section of one (task, split)."""
+    """The markdown section of one (task, split), its title at heading ``level``; ``verified`` holds the
+    (task, split, agent) whose records a recorded replay verified."""
     protocol = protocol_of(records[0]["task_id"], records[0].get("protocol"))
+    r0 = records[0]
+    n = checks.episode_count(r0["task_id"], r0["task_hash"], r0["split"])
+    complete = {
+        agent: checks.completeness(recs, n)
+        for agent, recs in (
+            (a, [r for r in records if r["agent"] == a]) for a in {r["agent"] for r in records}
+        )
+    }
     df = summarize(records, n_boot=n_boot, seed=seed, auc_n=AUC_HORIZON[protocol])
     a = df.attrs
     count_col = PROTOCOLS[a["protocol"]][0]
@@ -121,22 +154,32 @@ def section_markdown(
         ]
     ]
     shown = shown.rename(columns={"privileged": "Privileged"})
+    shown["Method"] = [
+        m + (" (verified by replay)" if (a["task_id"], a["split"], m) in verified else "")
+        for m in df["Method"]
+    ]
     uses_map = df["privileged"].map(lambda p: bool(MAP_KEYS & set(p)))
+    done = df["Method"].map(lambda m: complete[m].complete)
+    h = "#" * level
     out = [
-        f"## {a['task_id']} · {a['split']}\n",
+        f"{h} {a['task_id']} · {a['split']}\n",
         f"Protocol: {PROTOCOL_TITLES[a['protocol']]}. Task hash `{a['task_hash']}`. "
         f"AUC@{a['auc_n']}: mean mIoU over the first {a['auc_n']} annotations (area under the "
         "mIoU-vs-annotations curve divided by its width; an episode's curve is held at its last value). "
         "mIoU is over the classes present in the reference views' ground truth; mIoU@10 over the 10 "
-        "largest of them (the paper's reward mIoU)." + _split_size_note(a["task_id"], a["split"]) + "\n",
+        "largest of them (the paper's reward mIoU)." + _split_size_note(n) + "\n",
     ]
-    groups = (("Comparable agents (no floor plan)", ~uses_map),
-              ("Agents with the floor plan (full spatial knowledge: an upper bound, not comparable)", uses_map))  # fmt: skip
+    groups = (("Comparable agents (no floor plan)", ~uses_map & done),
+              ("Agents with the floor plan (full spatial knowledge: an upper bound, not comparable)", uses_map & done))  # fmt: skip
     for title, mask in groups:
         if mask.any():
             part = shown[mask.to_numpy()].reset_index(drop=True)
             part.insert(0, "Rank", [str(i + 1) for i in range(len(part))])
-            out += [f"### {title}\n", markdown_table(part)]
+            out += [f"{h}# {title}\n", markdown_table(part)]
+    if not done.all():
+        part = shown[(~done).to_numpy()].reset_index(drop=True)
+        part.insert(0, "Status", [complete[m].label() for m in df["Method"][~done]])
+        out += [f"{h}# Incomplete (not ranked: episodes of the split are missing)\n", markdown_table(part)]
     return "\n".join(out)
 
 
@@ -146,9 +189,12 @@ def render_leaderboard(
     command: str = DEFAULT_COMMAND,
     n_boot: int = stats.N_BOOT,
     seed: int = stats.SEED,
+    verified: frozenset[tuple[str, str, str]] = frozenset(),
 ) -> str:
-    """The whole leaderboard markdown; a pure function of its arguments."""
-    by_section = sections(records)
+    """The whole leaderboard markdown: a pure function of its arguments and of the task and round files.
+
+    ``verified``: the (task, split, agent) rows that a recorded replay verified (``verified_rows``)."""
+    parts = partition(records)
     head = [
         "# evl-bench leaderboard\n",
         f"<!-- Generated by `{command}` from the result files; do not edit by hand. -->\n",
@@ -161,10 +207,25 @@ def render_leaderboard(
         "process, as every run before the sandbox). "
         "Privileged: the information beyond the agent's own observations that it used (pose, depth, "
         "floor plan); agents using the floor plan are ranked apart, as the paper separates the space filler.\n",
+        "## Official results (challenge rounds)\n",
+        "Host-run on a round's hidden houses, in the sandbox, every record tagged with the round's secret "
+        "and checked against it after the round's reveal (docs/leaderboard.md, threat model).\n",
     ]
+    official = sections(parts.official)
+    if not official:
+        head.append("No official results yet: no revealed challenge round has sandboxed, tagged records.\n")
+    head += [note + "\n" for note in parts.notes]
+    head += [section_markdown(recs, n_boot, seed, level=3) for recs in official.values()]
+    head += [
+        "## Self-reported results (public splits)\n",
+        "Run by whoever submitted them, on public episodes: the records passed the consistency checks "
+        "(docs/leaderboard.md), which catch inconsistent records, not consistent fabrications. A method "
+        "marked (verified by replay) had every record replayed exactly by `evl-bench verify --write`.\n",
+    ]
+    by_section = sections(parts.self_reported)
     if not by_section:
         head.append("No results yet.\n")
-    body = [section_markdown(recs, n_boot, seed) for recs in by_section.values()]
+    body = [section_markdown(recs, n_boot, seed, verified, level=3) for recs in by_section.values()]
     tail = []
     if bundles:
         tail = ["## Verified submitted bundles\n",
@@ -193,8 +254,8 @@ def write_leaderboard(
     the file on disk equals what the result files give; without it the file is written and
     ``up_to_date`` says whether it was unchanged.
     """
-    records, verified = load_results(results_dir, bundles, task_hash)
-    text = render_leaderboard(records, verified, command, n_boot, seed)
+    records, bundled = load_results(results_dir, bundles, task_hash)
+    text = render_leaderboard(records, bundled, command, n_boot, seed, verified_rows(results_dir, records))
     path = Path(out) if out is not None else Path(results_dir) / "LEADERBOARD.md"
     return path, sync_file(path, text, check)
 

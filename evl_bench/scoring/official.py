@@ -1,0 +1,84 @@
+"""Which records are official: challenge-round records with valid tags, from sandboxed runs.
+
+A record of split ``challenge:<round_id>`` is official when its round file is revealed (the secret
+is in it, checked against the commitment by ``load_round``), its tag checks with that secret
+(``challenge.tags.check_tag``), it names the round's task version and commitment and the house and
+start the secret derives for its episode, and its agent ran in the bubblewrap sandbox. A record of a
+round not yet revealed cannot be checked by anyone but the host: it is not shown (one line says how
+many). A record whose tag does not check is a forgery (or was edited after tagging): an error.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+from evl_bench.runner.records import RecordError, isolation_mode
+from evl_bench.scoring.checks import challenge_round_id
+
+OFFICIAL_ISOLATION = "bwrap"
+
+
+@dataclass(frozen=True)
+class Partition:
+    """Records split into official ones, self-reported ones (public splits), and one-line notes on the
+    challenge records left out."""
+
+    official: list[dict[str, Any]] = field(default_factory=list)
+    self_reported: list[dict[str, Any]] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+
+def round_problem(d: dict[str, Any], rnd: Any) -> str | None:
+    """Why a challenge record does not belong to the revealed round ``rnd`` with a valid tag, or None."""
+    from evl_bench.challenge.tags import check_tag
+
+    if d["task_id"] != rnd.task_id or d["task_hash"] != rnd.task_hash:
+        return f"made with {d['task_id']} {d['task_hash']}, the round is of {rnd.task_id} {rnd.task_hash}"
+    if (d.get("round") or {}).get("commitment") != rnd.commitment:
+        return "its round commitment is not the round file's"
+    if not 0 <= d["episode"] < rnd.num_episodes():
+        return f"episode {d['episode']} lies outside the round (episodes 0..{rnd.num_episodes() - 1})"
+    if (d.get("house_seed"), d.get("start_index")) != rnd.episode_address(d["episode"]):
+        return f"its house and start are not those the round's secret gives episode {d['episode']}"
+    if not check_tag(rnd.secret, d):
+        return (
+            "its tag does not check with the round's secret (forged, or the record was edited after tagging)"
+        )
+    return None
+
+
+def partition(records: Iterable[dict[str, Any]]) -> Partition:
+    """Split ``records`` (see the module docstring); RecordError for a challenge record of an unknown
+    round or one that fails its revealed round's checks."""
+    out = Partition()
+    by_round: dict[str, list[dict[str, Any]]] = {}
+    for d in records:
+        rid = challenge_round_id(d["split"])
+        if rid is None:
+            out.self_reported.append(d)
+        else:
+            by_round.setdefault(rid, []).append(d)
+    for rid in sorted(by_round):
+        from evl_bench.challenge.rounds import RoundError, load_round
+
+        recs = by_round[rid]
+        try:
+            rnd = load_round(rid)
+        except RoundError as e:
+            raise RecordError(f"{len(recs)} records of split challenge:{rid}: {e}") from None
+        if rnd.secret is None:
+            out.notes.append(f"Round {rid} is not revealed yet: its {len(recs)} records are not shown.")
+            continue
+        for d in recs:
+            why = round_problem(d, rnd)
+            if why is not None:
+                raise RecordError(f"{d['agent']} challenge:{rid} episode {d['episode']}: check tag: {why}")
+        sandboxed = [d for d in recs if isolation_mode(d) == OFFICIAL_ISOLATION]
+        if len(sandboxed) < len(recs):
+            out.notes.append(
+                f"Round {rid}: {len(recs) - len(sandboxed)} records ran without the sandbox and are not official."
+            )
+        out.official.extend(sandboxed)
+    return out
