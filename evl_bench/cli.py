@@ -12,7 +12,7 @@ COMMAND_MODULES = (
     "evl_bench.env.commands",  # tasks
     "evl_bench.challenge.commands",  # challenge, submit
     "evl_bench.runner.commands",  # run, evaluate, agents
-    "evl_bench.scoring.commands",  # leaderboard, score, bundle
+    "evl_bench.scoring.commands",  # leaderboard, score, bundle, verify
     "evl_bench.rl.commands",  # train-rl, pretrain-backbone
     "evl_bench.quickstart",  # quick (the README main job)
 )

@@ -25,7 +25,17 @@ from evl_bench.runner.records import identity_view
 
 #: Fields about the run rather than the episode: never compared.
 RUN_FIELDS = frozenset(
-    {"wall_time_s", "timing", "created", "isolation", "versions", "agent_identity", "agent_ref", "tag", "error"}
+    {
+        "wall_time_s",
+        "timing",
+        "created",
+        "isolation",
+        "versions",
+        "agent_identity",
+        "agent_ref",
+        "tag",
+        "error",
+    }
 )
 #: Observation keys a replay asks the env for: the cheapest (the agent's answers are already known).
 REPLAY_KEYS = frozenset({"collided"})
@@ -55,23 +65,31 @@ class ReplayAgent:
 
 def replayable(d: dict[str, Any]) -> bool:
     """Whether a record can be replayed: schema v2 or later, with its actions."""
-    return isinstance(d.get("schema_version"), int) and d["schema_version"] >= 2 and isinstance(d.get("actions"), list)
+    return (
+        isinstance(d.get("schema_version"), int)
+        and d["schema_version"] >= 2
+        and isinstance(d.get("actions"), list)
+    )
 
 
-def replay_job(d: dict[str, Any], env_module: str | None = None) -> Job:
-    """The Job that runs a record's episode again under its task, privileged set and protocol."""
+def replay_job(d: dict[str, Any], env_module: str | None = None, challenge: Any = None) -> Job:
+    """The Job that runs a record's episode again under its task, privileged set and protocol
+    (``challenge``: the record's round, with its secret, for a challenge split)."""
     ref = AgentRef(kind="module", spec=d.get("agent_ref") or d["agent"], target="replay")
-    extra = {} if env_module is None else {"env_module": env_module}
+    extra: dict[str, Any] = {} if env_module is None else {"env_module": env_module}
+    if challenge is not None:
+        extra["challenge"] = challenge
     return Job(agent=ref, agent_name=d["agent"], task_id=d["task_id"], task_hash=d["task_hash"],
                privileged=frozenset(d["privileged"]), protocol=d.get("protocol"),
                observation_keys=REPLAY_KEYS, **extra)  # fmt: skip
 
 
-def replay(d: dict[str, Any], env_module: str | None = None) -> dict[str, Any]:
-    """The record that the episode of ``d`` gives with ``d``'s actions (ValueError if not replayable)."""
+def replay(d: dict[str, Any], env_module: str | None = None, challenge: Any = None) -> dict[str, Any]:
+    """The record that the episode of ``d`` gives with ``d``'s actions (ValueError if not replayable);
+    ``challenge``: the round (with its secret) of a challenge record."""
     if not replayable(d):
         raise ValueError(f"{d['agent']} {d['split']} episode {d['episode']}: a v1 record holds no actions")
-    job = replay_job(d, env_module)
+    job = replay_job(d, env_module, challenge)
     agent = ReplayAgent(d["actions"])
     return run_episode(job, d["split"], d["episode"], agent=agent).to_dict()  # type: ignore[arg-type]
 
@@ -127,6 +145,6 @@ class ReplayResult:
         return not self.mismatches
 
 
-def verify_record(d: dict[str, Any], env_module: str | None = None) -> ReplayResult:
+def verify_record(d: dict[str, Any], env_module: str | None = None, challenge: Any = None) -> ReplayResult:
     """Replay ``d`` and compare (see ``compare``)."""
-    return ReplayResult(d["episode"], compare(d, replay(d, env_module)))
+    return ReplayResult(d["episode"], compare(d, replay(d, env_module, challenge)))

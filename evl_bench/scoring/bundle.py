@@ -21,6 +21,7 @@ from typing import Any
 
 import evl_bench
 from evl_bench.runner.records import RecordError, find_results_files, read_results_file
+from evl_bench.scoring.checks import check_results_data
 
 MANIFEST = "manifest.json"
 _ENTRY_KEYS = frozenset({"path", "sha256", "task_id", "task_hash", "split", "episodes"})
@@ -128,7 +129,8 @@ def verify_bundle(path: str | os.PathLike, task_hash: Callable[[str], str] | Non
     """Check a bundle and return its records; raise BundleError saying what is wrong.
 
     Checks: the manifest parses and has this format; the files present are exactly those listed;
-    every file's sha256 matches; every file's records are valid, belong to the manifest's agent and
+    every file's sha256 matches; every file's records are valid, pass the cheap checks
+    (``scoring.checks``: a recomputed manifest does not make an edited record consistent), belong to the manifest's agent and
     match the listed task id, task hash, split and episode count; and, when ``task_hash`` is given
     (task id -> the hash of the task as registered now), that every task hash is current.
     """
@@ -165,6 +167,7 @@ def verify_bundle(path: str | os.PathLike, task_hash: Callable[[str], str] | Non
                 "the file was changed after bundling"
             )
         recs = read_results_file(where, data=data)
+        check_results_data(where, data)  # the cheap checks (scoring.checks), as for a results folder
         got = {
             "agent": agent,
             "task_id": entry["task_id"],

@@ -21,7 +21,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from functools import lru_cache
 from itertools import pairwise
-from typing import Any
+from typing import Any, TypeGuard
 
 from evl_bench.actions import ANNOTATE, COLLECT, NUM_ACTIONS
 from evl_bench.env.actions import PRIVILEGED
@@ -44,7 +44,7 @@ class Problem:
         return f"{self.check}: {self.message}"
 
 
-def is_int(v: Any) -> bool:
+def is_int(v: Any) -> TypeGuard[int]:
     """An exact JSON integer (a bool is not one, nor is a float with an integral value)."""
     return type(v) is int
 
@@ -133,7 +133,7 @@ def check_curve(d: dict[str, Any]) -> list[Problem]:
                     "curve", f"the last curve point has {k} {last[k]}, the record {field} {d.get(field)!r}"
                 )
             )
-    metrics = d.get("metrics") if isinstance(d.get("metrics"), dict) else {}
+    metrics: dict[str, Any] = d["metrics"] if isinstance(d.get("metrics"), dict) else {}
     for k in ("miou", "acc"):
         if metrics.get(k) != last[k]:
             out.append(
@@ -147,9 +147,9 @@ def check_curve(d: dict[str, Any]) -> list[Problem]:
 
 def check_counts(d: dict[str, Any]) -> list[Problem]:
     """Annotations and collects are one step each."""
-    n = [d.get(k) for k in ("n_annotations", "n_collects", "n_steps")]
-    if all(is_int(v) for v in n) and n[0] + n[1] > n[2]:
-        return [Problem("counts", f"n_annotations + n_collects ({n[0]} + {n[1]}) exceed n_steps {n[2]}")]
+    ann, coll, steps = (d.get(k) for k in ("n_annotations", "n_collects", "n_steps"))
+    if is_int(ann) and is_int(coll) and is_int(steps) and ann + coll > steps:
+        return [Problem("counts", f"n_annotations + n_collects ({ann} + {coll}) exceed n_steps {steps}")]
     return []
 
 
@@ -182,7 +182,7 @@ def check_protocol(d: dict[str, Any], task: TaskSpec) -> list[Problem]:
 
 def check_address(d: dict[str, Any], task: TaskSpec) -> list[Problem]:
     """A public split's episode lies inside the split and at the house and start its index names."""
-    split, episode = d.get("split"), d.get("episode")
+    split, episode = d["split"], d["episode"]
     if challenge_round_id(split) is not None or not is_int(episode):
         return []
     try:
@@ -214,8 +214,12 @@ def check_trajectory(d: dict[str, Any]) -> list[Problem]:
     """A v2 record's trajectory: one valid action id and one pose per step, annotated / collected steps
     that are exactly the steps whose action was Annotate / Collect, in number the record's counts, and
     a curve whose counts follow from them."""
-    if not isinstance(d.get("schema_version"), int) or d["schema_version"] < 2:
-        return []
+    if (
+        not isinstance(d.get("schema_version"), int)
+        or d["schema_version"] < 2
+        or d.get("status") not in SCORED
+    ):
+        return []  # a benchmark error has no trajectory to check
     n = d.get("n_steps")
     if not is_int(n):
         return []

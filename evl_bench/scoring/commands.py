@@ -1,4 +1,4 @@
-"""The scoring subcommands of ``evl-bench``: ``leaderboard``, ``score`` and ``bundle``.
+"""The scoring subcommands of ``evl-bench``: ``leaderboard``, ``score``, ``bundle`` and ``verify``.
 
 ``register(subparsers, task_hash)`` adds them to the CLI's ``argparse`` subparsers; each sets
 ``func`` to a callable taking the parsed namespace and returning the exit status. ``task_hash``
@@ -22,6 +22,7 @@ SUMMARIES = {
     "leaderboard": "write results/LEADERBOARD.md from the result files (or --check it)",
     "score": "print the result tables of a task and split, with bootstrap intervals",
     "bundle": "package one agent's results for submission",
+    "verify": "check records and replay the v2 ones exactly (a results folder, file or bundle)",
 }
 
 
@@ -118,6 +119,40 @@ def cmd_bundle(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_verify(args: argparse.Namespace, task_hash: Callable[[str], str] | None = None) -> int:
+    from evl_bench.scoring.verified import write_verified
+    from evl_bench.scoring.verify import FileReport, verify_path
+
+    if args.limit is not None and args.limit < 1 or args.workers < 1:
+        print("error: --limit and --workers must be at least 1", file=sys.stderr)
+        return 2
+    if not Path(args.path).exists():
+        print(f"error: {args.path}: no such results folder, file or bundle", file=sys.stderr)
+        return 2
+
+    def show(report: FileReport) -> None:
+        print("\n".join(report.lines()), flush=True)
+        if args.write and report.ok and report.exact and report.path is not None:
+            print(
+                f"  wrote {write_verified(report.path, [d for d in report.records if d['episode'] in {r.episode for r in report.exact}])}"
+            )
+
+    try:
+        reports = verify_path(
+            args.path, args.episodes, args.limit, args.secret_file, args.workers, task_hash, show
+        )
+    except (RecordError, ValueError) as e:  # bad input: a bundle, a round, a secret file, an episode list
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    if not reports:
+        print(f"error: {args.path}: no results files", file=sys.stderr)
+        return 2
+    failed = [r.where for r in reports if not r.ok]
+    replayed = sum(len(r.results) for r in reports)
+    print(f"{len(reports)} files, {replayed} records replayed, {len(failed)} files with problems")
+    return 1 if failed else 0
+
+
 def register(
     subparsers: argparse._SubParsersAction, task_hash: Callable[[str], str] | None = registry_task_hash
 ) -> None:
@@ -168,3 +203,19 @@ def register(
     p.add_argument("--agent", required=True, help="the agent name the results were recorded under")
     p.add_argument("--out", required=True, help="bundle path: a new directory or a .tar.gz file")
     p.set_defaults(func=cmd_bundle)
+
+    p = subparsers.add_parser("verify", help=SUMMARIES["verify"], description=SUMMARIES["verify"] + (
+        ": the cheap checks, the tags of challenge records, then a replay of every selected v2 record, "
+        "listing the fields that differ per episode; exit 1 on any mismatch or failed check."))  # fmt: skip
+    p.add_argument(
+        "path", metavar="RESULTS|BUNDLE", help="a results folder, one .jsonl results file, or a bundle"
+    )
+    p.add_argument("--episodes", metavar="LIST", help="replay only these episode indices, e.g. 0-3,7")
+    p.add_argument("--limit", type=int, metavar="N", help="replay at most N records per file (a sample)")
+    p.add_argument(
+        "--secret-file", metavar="F", help="a challenge round's secret (else the revealed round file's)"
+    )
+    p.add_argument("--workers", type=int, default=1, help="replay in N processes (default: %(default)s)")
+    p.add_argument("--write", action="store_true",
+                   help="record exact replays in verified-<split>.json next to each results file (the leaderboard's mark)")  # fmt: skip
+    p.set_defaults(func=lambda a: cmd_verify(a, task_hash))
