@@ -23,13 +23,13 @@ def problems(d: dict, task=None) -> list[str]:
 
 
 def tiny_record(make_record, episode: int = 0, **fields) -> dict:
-    """A consistent record of the tiny task at its current hash (12 steps, one annotation)."""
+    """A consistent v1 record of the tiny task at its current hash (12 steps, one annotation, one collect)."""
     task = get_task(TINY)
     house, start = task.episode_address("val", episode)
     curve = [{"step": 0, "n_ann": 0, "n_coll": 0, "miou": 0.1, "acc": 0.4},
              {"step": 5, "n_ann": 1, "n_coll": 0, "miou": 0.2, "acc": 0.5},
              {"step": 12, "n_ann": 1, "n_coll": 1, "miou": 0.25, "acc": 0.55}]  # fmt: skip
-    base = dict(task_id=TINY, task_hash=registry_task_hash(TINY), protocol="fixed_steps", house_seed=house,
+    base = dict(schema_version=1, task_id=TINY, task_hash=registry_task_hash(TINY), protocol="fixed_steps", house_seed=house,
                 start_index=start, metrics={"miou": 0.25, "acc": 0.55, "miou_top10": 0.3}, n_annotations=1,
                 n_collects=1, n_steps=12, curve=curve)  # fmt: skip
     return make_record(episode, **{**base, **fields}).to_dict()

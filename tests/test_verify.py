@@ -93,7 +93,14 @@ def test_an_edited_metric_is_caught_by_the_cheap_checks(fresh, tmp_path, capsys)
 
 
 def test_v1_records_are_not_replayable_and_not_an_error(tmp_path, capsys, make_record):
-    append(results_path(tmp_path, "evl/FixedSteps-v0", "a", "val"), make_record(0, schema_version=1))
+    from evl_bench.env.tasks import registry_task_hash
+
+    curve = [{"step": 0, "n_ann": 0, "n_coll": 0, "miou": 0.1, "acc": 0.2},
+             {"step": 12, "n_ann": 3, "n_coll": 0, "miou": 0.5, "acc": 0.75}]  # fmt: skip
+    v1 = make_record(
+        0, schema_version=1, task_id=TINY, task_hash=registry_task_hash(TINY), n_steps=12, curve=curve
+    )
+    append(results_path(tmp_path, TINY, "a", "val"), v1)
     assert cli(["verify", str(tmp_path)]) == 0
     assert "replayed 0, exact 0, not replayable 1 (v1)" in capsys.readouterr().out
 
