@@ -4,7 +4,7 @@ The episode runs in this process through the runner's own loop (``episode.run_ep
 replay agent in place of the agent process: it answers the recorded action of every step and, when
 the actions run out before the episode ends, fails as the original agent did (so an ``agent_error``
 record ends where it ended and is scored as it stood). Nothing of the agent runs, so no sandbox is
-needed. The replayed record must equal the original on every field about the episode
+needed. It computes with the record's torch thread count, as the runner fixes it. The replayed record must equal the original on every field about the episode
 (``compare``): what differs only with the run (timing, creation time, isolation, package versions,
 the agent's identity and how it was loaded, the tag, an agent failure's message) is left out.
 
@@ -20,7 +20,8 @@ from typing import Any
 
 from evl_bench.agents.isolation import AgentError
 from evl_bench.agents.plugins import AgentRef
-from evl_bench.runner.episode import Job, run_episode
+from evl_bench.runner.episode import EPISODE_THREADS, Job, run_episode
+from evl_bench.runner.local import limited_threads
 from evl_bench.runner.records import identity_view
 
 #: Fields about the run rather than the episode: never compared.
@@ -91,7 +92,14 @@ def replay(d: dict[str, Any], env_module: str | None = None, challenge: Any = No
         raise ValueError(f"{d['agent']} {d['split']} episode {d['episode']}: a v1 record holds no actions")
     job = replay_job(d, env_module, challenge)
     agent = ReplayAgent(d["actions"])
-    return run_episode(job, d["split"], d["episode"], agent=agent).to_dict()  # type: ignore[arg-type]
+    with limited_threads(record_threads(d)):  # the network's floats depend on the thread count
+        return run_episode(job, d["split"], d["episode"], agent=agent).to_dict()  # type: ignore[arg-type]
+
+
+def record_threads(d: dict[str, Any]) -> int:
+    """The torch threads the record's episode computed with (``versions.torch_threads``), else the runner's."""
+    threads = str((d.get("versions") or {}).get("torch_threads", ""))
+    return int(threads) if threads.isdigit() and int(threads) > 0 else EPISODE_THREADS
 
 
 @dataclass(frozen=True)

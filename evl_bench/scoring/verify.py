@@ -18,6 +18,7 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
+from evl_bench.runner.episode import cpu_fingerprint
 from evl_bench.runner.records import SCORED, RecordError, find_results_files, read_results_file
 from evl_bench.runner.replay import ReplayResult, replayable, verify_record
 from evl_bench.runner.selection import parse_episodes
@@ -51,8 +52,13 @@ class FileReport:
             f"not replayable {self.not_replayable} (v1){self.tags}"
         ]
         out += [f"  {p}" for p in self.problems]
+        by_episode = {d["episode"]: d for d in self.records}
         for r in self.results:
             out += [f"  episode {r.episode}: {m}" for m in r.mismatches]
+            cpu = (by_episode[r.episode].get("versions") or {}).get("cpu")
+            if r.mismatches and cpu != cpu_fingerprint():
+                out.append(f"  episode {r.episode}: recorded on another CPU ({cpu}); replays are bit-exact "
+                           "only on the CPU model and thread count of the original run")  # fmt: skip
         return out
 
 
