@@ -10,7 +10,7 @@ the agent's identity and how it was loaded, the tag, an agent failure's message)
 
 A challenge record replays with its round's secret (``challenge=``: a Round loaded with its secret
 file, or revealed), which rebuilds its hidden house and start. v1 records hold no actions: they are
-not replayable (``replayable``), which is not an error.
+not replayable (``records.replayable``), which is not an error.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from evl_bench.agents.isolation import AgentError
 from evl_bench.agents.plugins import AgentRef
 from evl_bench.runner.episode import EPISODE_THREADS, Job, run_episode
 from evl_bench.runner.local import limited_threads
-from evl_bench.runner.records import identity_view
+from evl_bench.runner.records import identity_view, replayable
 
 #: Fields about the run rather than the episode: never compared.
 RUN_FIELDS = frozenset(
@@ -62,15 +62,6 @@ class ReplayAgent:
 
     def close(self) -> None:
         pass
-
-
-def replayable(d: dict[str, Any]) -> bool:
-    """Whether a record can be replayed: schema v2 or later, with its actions."""
-    return (
-        isinstance(d.get("schema_version"), int)
-        and d["schema_version"] >= 2
-        and isinstance(d.get("actions"), list)
-    )
 
 
 def replay_job(d: dict[str, Any], env_module: str | None = None, challenge: Any = None) -> Job:

@@ -19,8 +19,8 @@ from pathlib import Path
 from typing import Any
 
 from evl_bench.runner.episode import cpu_fingerprint
-from evl_bench.runner.records import SCORED, RecordError, find_results_files, read_results_file
-from evl_bench.runner.replay import ReplayResult, replayable, verify_record
+from evl_bench.runner.records import SCORED, RecordError, find_results_files, read_results_file, replayable
+from evl_bench.runner.replay import ReplayResult, verify_record
 from evl_bench.runner.selection import parse_episodes
 from evl_bench.scoring import checks
 from evl_bench.scoring.bundle import MANIFEST, check_task_hash, verify_bundle
