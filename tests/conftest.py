@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import sys
 from collections.abc import Callable
@@ -62,7 +63,10 @@ def _record(episode: int = 0, **fields: Any) -> EpisodeRecord:
     base.update(metrics={"miou": 0.5, "acc": 0.75, "miou_top10": 0.5}, n_annotations=3, n_steps=10)
     base.update(curve=[{"step": 0, "n_ann": 0, "n_coll": 0, "miou": 0.1, "acc": 0.2},
                        {"step": 10, "n_ann": 3, "n_coll": 0, "miou": 0.5, "acc": 0.75}])  # fmt: skip
-    base.update(agent_identity=dict(IDENTITY, name=fields.get("agent", "a")))
+    name = fields.get("agent", "a")  # one made-up code hash per agent: the checks compare them
+    base.update(
+        agent_identity=dict(IDENTITY, name=name, sha256="sha256:" + hashlib.sha256(name.encode()).hexdigest())
+    )
     # a trajectory that gives the counts and the curve: three annotations, then seven moves
     base.update(actions=[5, 5, 5] + [0] * 7, poses=[[0.0, 0.0, 0.0]] * 10, start_pose=[0.0, 0.0, 0.0],
                 annotated_steps=[1, 2, 3], collected_steps=[])  # fmt: skip

@@ -178,7 +178,9 @@ def test_a_relabelled_copy_of_another_agents_records_is_rejected(tmp_path, make_
     write(tmp_path / "results", sf)
     write(tmp_path / "mine", [{**d, "agent": "mine", "privileged": []} for d in sf])
     bundle = make_bundle(tmp_path / "mine", "mine", tmp_path / "b.tar.gz")
-    with pytest.raises(RecordError, match=r"check relabel: mine .* has exactly the outcome of space-filler"):
+    with pytest.raises(
+        RecordError, match=r"check relabel: mine .* has exactly the outcome of space-filler's record"
+    ):
         load_results(tmp_path / "results", [bundle])
 
 
@@ -210,3 +212,39 @@ def test_verified_mark_needs_every_current_record_hash(tmp_path, make_record):
     body["records"]["1"] = "sha256:other"  # a record changed after the replay
     verified_path(path).write_text(json.dumps(body))
     assert verified_rows(tmp_path, stored) == frozenset()
+
+
+def test_the_same_agent_code_with_another_privileged_set_is_rejected(make_record):
+    a = v2(tiny_record(make_record, 0, agent="space-filler", privileged=["floor_plan"]))
+    b = {**v2(tiny_record(make_record, 1, agent="mine")), "agent_identity": a["agent_identity"]}
+    (msg,) = checks.relabel_problems([a, b])
+    assert "mine evl/TinyFixedSteps-v0 val episode 1 declares privileged []" in msg and "space-filler" in msg
+    assert checks.relabel_problems([a, {**b, "privileged": ["floor_plan"]}]) == []
+
+
+def test_verify_checks_a_bundle_and_counts_v1_records(tmp_path, capsys, make_record):
+    import argparse
+
+    from evl_bench.scoring.commands import register
+
+    def cli(argv: list[str]) -> int:
+        parser = argparse.ArgumentParser(prog="evl-bench")
+        register(parser.add_subparsers(dest="command", required=True))
+        args = parser.parse_args(argv)
+        return args.func(args)
+
+    write(tmp_path / "mine", [tiny_record(make_record, e, agent="mine") for e in range(2)])
+    bundle = make_bundle(tmp_path / "mine", "mine", tmp_path / "b.tar.gz")
+    assert cli(["verify", str(bundle)]) == 0
+    assert "val.jsonl: replayed 0, exact 0, not replayable 2 (v1)" in capsys.readouterr().out
+    bad = tiny_record(make_record, 0, agent="bad")
+    bad["n_collects"] = 0
+    write(tmp_path / "bad", [bad])
+    assert cli(["verify", str(tmp_path / "bad")]) == 1
+    assert (
+        "check curve: the last curve point has n_coll 1, the record n_collects 0" in capsys.readouterr().out
+    )
+    assert cli(["verify", str(tmp_path / "nope")]) == 2
+    assert "no such results folder, file or bundle" in capsys.readouterr().err
+    assert cli(["verify", str(tmp_path / "mine"), "--limit", "0"]) == 2
+    assert "--limit and --workers must be at least 1" in capsys.readouterr().err

@@ -136,10 +136,3 @@ def test_challenge_records_tags_replay_and_official_rows(tmp_path, monkeypatch, 
     assert "check tag: the tag does not check with round t1's secret" in capsys.readouterr().out
     with pytest.raises(RecordError, match="check tag: its tag does not check"):
         render_leaderboard(load_results(root)[0])
-
-
-def test_verify_explains_bad_input(tmp_path, capsys):
-    assert cli(["verify", str(tmp_path / "nope")]) == 2
-    assert "no such results folder, file or bundle" in capsys.readouterr().err
-    assert cli(["verify", str(tmp_path), "--limit", "0"]) == 2
-    assert "--limit and --workers must be at least 1" in capsys.readouterr().err

@@ -396,9 +396,23 @@ def outcome_key(d: dict[str, Any]) -> tuple[Any, ...] | None:
 def relabel_problems(records: Iterable[dict[str, Any]]) -> list[str]:
     """Records that repeat another agent's episode outcome exactly (the same curve to the last digit)
     while declaring other privileged information: one of them was relabelled (e.g. a committed
-    floor-plan agent's records resubmitted with ``privileged: []``)."""
+    floor-plan agent's records resubmitted with ``privileged: []``); and v2 records whose agent code
+    (``agent_identity.sha256``) was recorded with two privileged sets."""
+    records = list(records)
     first: dict[tuple[Any, ...], dict[str, Any]] = {}
+    by_code: dict[str, dict[str, Any]] = {}
     out = []
+    for d in records:
+        ident = d.get("agent_identity") if d.get("schema_version", 1) >= 2 else None
+        code = ident.get("sha256") if isinstance(ident, dict) else None
+        if isinstance(code, str) and code:
+            seen = by_code.setdefault(code, d)
+            if seen["privileged"] != d["privileged"]:
+                out.append(
+                    f"{d['agent']} {d['task_id']} {d['split']} episode {d['episode']} declares privileged "
+                    f"{d['privileged']}, but {seen['agent']}'s records of the same agent code ({code[:20]}...) "
+                    f"declare {seen['privileged']}: a relabelled copy"
+                )
     for d in records:
         key = outcome_key(d)
         if key is None:

@@ -141,7 +141,10 @@ def cmd_verify(args: argparse.Namespace, task_hash: Callable[[str], str] | None 
         reports = verify_path(
             args.path, args.episodes, args.limit, args.secret_file, args.workers, task_hash, show
         )
-    except (RecordError, ValueError) as e:  # bad input: a bundle, a round, a secret file, an episode list
+    except RecordError as e:  # a file or bundle that cannot be trusted: the verification failed
+        print(f"FAILED: {e}", file=sys.stderr)
+        return 1
+    except ValueError as e:  # bad input: a round, a secret file, an episode list
         print(f"error: {e}", file=sys.stderr)
         return 2
     if not reports:
