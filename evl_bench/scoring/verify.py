@@ -31,7 +31,7 @@ class FileReport:
     """What verify found in one results file."""
 
     where: str
-    path: Path | None  # on disk (None inside a bundle archive): where --write puts its verified file
+    path: Path | None  # the results file on disk (None in a bundle): --write puts its verified file beside it
     records: list[dict[str, Any]]
     problems: list[str] = field(default_factory=list)  # failed cheap checks and tags
     results: list[ReplayResult] = field(default_factory=list)
@@ -65,8 +65,8 @@ class FileReport:
 def results_files(
     path: Path, task_hash: Callable[[str], str] | None
 ) -> Iterator[tuple[str, Path | None, bytes]]:
-    """``(where, path on disk or None, bytes)`` of every results file of a results folder, one
-    ``.jsonl`` file or a bundle (checked by ``verify_bundle`` first)."""
+    """``(where, path for --write or None, bytes)`` of every results file of a results folder, one
+    ``.jsonl`` file or a bundle (checked by ``verify_bundle`` first; nothing is written into a bundle)."""
     if path.is_file() and path.name.endswith(".jsonl"):
         yield str(path), path, path.read_bytes()
         return
@@ -75,7 +75,7 @@ def results_files(
         for entry in sorted(bundle.manifest["files"], key=lambda e: e["path"]):
             on_disk = path / entry["path"] if path.is_dir() else None
             data = on_disk.read_bytes() if on_disk is not None else bundle_member(path, entry["path"])
-            yield f"{path}/{entry['path']}", on_disk, data
+            yield f"{path}/{entry['path']}", None, data  # never written into: the manifest lists its files
         return
     for p in find_results_files(path):
         if any((path / d / MANIFEST).is_file() for d in list(p.relative_to(path).parents)[:-1]):
