@@ -29,7 +29,15 @@ from evl_bench.runner.records import RecordError, find_results_files, read_resul
 from evl_bench.scoring import checks, stats
 from evl_bench.scoring.bundle import MANIFEST, Bundle, check_task_hash, verify_bundle
 from evl_bench.scoring.official import partition
-from evl_bench.scoring.tables import AUC_HORIZON, PROTOCOLS, format_table, protocol_of, sections, summarize
+from evl_bench.scoring.tables import (
+    AUC_HORIZON,
+    PROTOCOLS,
+    by_agent,
+    format_table,
+    protocol_of,
+    sections,
+    summarize,
+)
 from evl_bench.scoring.verified import verified_rows
 
 MAP_KEYS = frozenset({"floor_plan"})
@@ -123,12 +131,7 @@ def section_markdown(
     protocol = protocol_of(records[0]["task_id"], records[0].get("protocol"))
     r0 = records[0]
     n = checks.episode_count(r0["task_id"], r0["task_hash"], r0["split"])
-    complete = {
-        agent: checks.completeness(recs, n)
-        for agent, recs in (
-            (a, [r for r in records if r["agent"] == a]) for a in {r["agent"] for r in records}
-        )
-    }
+    complete = {agent: checks.completeness(recs, n) for agent, recs in by_agent(records).items()}
     df = summarize(records, n_boot=n_boot, seed=seed, auc_n=AUC_HORIZON[protocol])
     a = df.attrs
     count_col = PROTOCOLS[a["protocol"]][0]
