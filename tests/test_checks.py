@@ -173,15 +173,21 @@ def test_an_edited_metric_in_a_bundle_with_a_recomputed_manifest_is_rejected(tmp
         load_results(tmp_path / "empty", [out])
 
 
-def test_a_relabelled_copy_of_another_agents_records_is_rejected(tmp_path, make_record):
+def test_a_relabelled_copy_of_another_agents_records_is_rejected(tmp_path, make_record, monkeypatch):
     sf = [tiny_record(make_record, e, agent="space-filler", privileged=["floor_plan"]) for e in range(2)]
     write(tmp_path / "results", sf)
     write(tmp_path / "mine", [{**d, "agent": "mine", "privileged": []} for d in sf])
     bundle = make_bundle(tmp_path / "mine", "mine", tmp_path / "b.tar.gz")
+    assert load_results(tmp_path / "results", [bundle])  # 12 steps: too short to tell a copy
+    monkeypatch.setattr(checks, "RELABEL_MIN_STEPS", 12)  # as long as a real task's episodes
     with pytest.raises(
         RecordError, match=r"check relabel: mine .* has exactly the outcome of space-filler's record"
     ):
         load_results(tmp_path / "results", [bundle])
+    assert checks.relabel_problems([*sf, {**sf[1], "agent": "other", "privileged": []}]) != []
+    two = [{**sf[0], "agent": "other", "privileged": []}, {**sf[1], "agent": "other", "privileged": [],
+           "curve": [*sf[1]["curve"][:-1], {**sf[1]["curve"][-1], "acc": 0.56}], "metrics": {**sf[1]["metrics"], "acc": 0.56}}]  # fmt: skip
+    assert checks.relabel_problems([*sf, *two]) == []  # one episode in common is a coincidence
 
 
 def test_an_incomplete_split_is_listed_apart_and_not_ranked(tmp_path, make_record):

@@ -393,13 +393,17 @@ def outcome_key(d: dict[str, Any]) -> tuple[Any, ...] | None:
     return (d["task_hash"], d["split"], d["episode"], curve, tuple(d.get("actions") or ()))
 
 
+#: Episodes shorter than this are too short to tell a relabelled copy from two agents that coincide.
+RELABEL_MIN_STEPS = 64
+
+
 def relabel_problems(records: Iterable[dict[str, Any]]) -> list[str]:
-    """Records that repeat another agent's episode outcome exactly (the same curve to the last digit)
-    while declaring other privileged information: one of them was relabelled (e.g. a committed
+    """An agent's records that repeat another agent's episode outcomes exactly (the same curve to the
+    last digit, and in v2 the same actions), every one of them, where the agent perceived, while
+    declaring other privileged information: one of them was relabelled (e.g. a committed
     floor-plan agent's records resubmitted with ``privileged: []``); and v2 records whose agent code
     (``agent_identity.sha256``) was recorded with two privileged sets."""
     records = list(records)
-    first: dict[tuple[Any, ...], dict[str, Any]] = {}
     by_code: dict[str, dict[str, Any]] = {}
     out = []
     for d in records:
@@ -413,15 +417,34 @@ def relabel_problems(records: Iterable[dict[str, Any]]) -> list[str]:
                     f"{d['privileged']}, but {seen['agent']}'s records of the same agent code ({code[:20]}...) "
                     f"declare {seen['privileged']}: a relabelled copy"
                 )
+    # An agent's results (task version, split) that are, episode for episode, another agent's with
+    # another privileged set: a relabelled copy. Two honest agents can coincide on an episode (a
+    # frontier agent's opening scan is rotate's first steps), hardly on all of them, and not where the
+    # agent perceived: episodes without an Annotate or Collect say nothing, nor short ones (the quick
+    # and tiny tasks' 24 and 12 steps are the frontier agent's opening scan, which is rotate's).
+    owner: dict[tuple[Any, ...], dict[str, Any]] = {}
+    groups: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
     for d in records:
         key = outcome_key(d)
         if key is None:
             continue
-        other = first.setdefault(key, d)
-        if other is not d and other["agent"] != d["agent"] and other["privileged"] != d["privileged"]:
+        owner.setdefault(key, d)
+        groups.setdefault((d["agent"], d["task_hash"], d["split"]), []).append(d)
+    for (agent, _, _), group in groups.items():
+        others = [owner[outcome_key(d)] for d in group]  # type: ignore[index]
+        other = others[0]
+        perceived = any(p["n_ann"] + p["n_coll"] > 0 for d in group for p in d["curve"])
+        if (
+            perceived
+            and all(d["n_steps"] >= RELABEL_MIN_STEPS for d in group)
+            and other["agent"] != agent
+            and other["privileged"] != group[0]["privileged"]
+            and all(o["agent"] == other["agent"] and o["privileged"] == other["privileged"] for o in others)
+        ):
+            d = group[0]
             out.append(
-                f"{d['agent']} {d['task_id']} {d['split']} episode {d['episode']} (privileged {d['privileged']}) "
-                f"has exactly the outcome of {other['agent']}'s record (privileged {other['privileged']}): "
-                "a relabelled copy"
+                f"{agent} {d['task_id']} {d['split']} episode {d['episode']} (privileged {d['privileged']}) "
+                f"has exactly the outcome of {other['agent']}'s record (privileged {other['privileged']}), "
+                f"as have all its {len(group)} episodes: a relabelled copy"
             )
     return out
