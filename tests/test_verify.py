@@ -136,3 +136,18 @@ def test_challenge_records_tags_replay_and_official_rows(tmp_path, monkeypatch, 
     assert "check tag: the tag does not check with round t1's secret" in capsys.readouterr().out
     with pytest.raises(RecordError, match="check tag: its tag does not check"):
         render_leaderboard(load_results(root)[0])
+
+
+def test_a_committed_v2_public_split_record_replays_exactly():
+    """tests/data/results-v2 holds records made by `evl-bench run --agent bounce --task
+    evl/TinyFixedSteps-v0 --split val --episodes 0-1` with records schema 2 (sandboxed, one torch
+    thread); replayed from their actions now, they match field for field. A change that moves any
+    float of the tiny task fails here: make the records again under the new task version."""
+    from evl_bench.env.tasks import registry_task_hash
+
+    path = Path(__file__).parent / "data" / "results-v2" / "evl__TinyFixedSteps-v0" / "bounce" / "val.jsonl"
+    records = list(iter_records(path))
+    assert len(records) == 2 and all(d["schema_version"] == 2 for d in records)
+    assert all(d["task_hash"] == registry_task_hash(TINY) for d in records), "the tiny task changed: remake"
+    for d in records:
+        assert compare(d, replay(d)) == [], d["episode"]
