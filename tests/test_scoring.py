@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
+from pathlib import Path
 
 import matplotlib
 
@@ -15,7 +16,7 @@ import pytest  # noqa: E402
 
 from evl_bench.env.tasks import PROTOCOLS as TASK_PROTOCOLS  # noqa: E402
 from evl_bench.runner.records import EpisodeRecord, RecordError, append, results_path  # noqa: E402
-from evl_bench.scoring import stats  # noqa: E402
+from evl_bench.scoring import stats, tables  # noqa: E402
 from evl_bench.scoring.bundle import BundleError, make_bundle, verify_bundle  # noqa: E402
 from evl_bench.scoring.commands import register  # noqa: E402
 from evl_bench.scoring.curves import agent_curves, draw_curves, write_curves  # noqa: E402
@@ -23,20 +24,26 @@ from evl_bench.scoring.leaderboard import load_results, render_leaderboard, writ
 from evl_bench.scoring.tables import PROTOCOLS, format_table, paired_table, protocol_of, summarize  # noqa: E402
 
 FS, FB = "evl/FixedSteps-v0", "evl/FixedBudget-v0"
+V2_RESULTS = Path(__file__).parent / "data" / "results-v2"  # committed v2 records of the tiny task
 
 
 def rec(agent: str, episode: int, miou: float = 0.5, acc: float = 0.5, *, task_id: str = FS, split: str = "val",
         n_ann: int = 4, n_coll: int = 2, n_steps: int = 256, curve: list[tuple] | None = None,
-        status: str = "ok", privileged: tuple[str, ...] = (), task_hash: str = "h1") -> dict:  # fmt: skip
+        status: str = "ok", privileged: tuple[str, ...] = (), task_hash: str = "h1",
+        house: int | None = None) -> dict:  # fmt: skip
     """A record; ``curve`` as (step, n_ann, miou, acc) tuples, by default (0, 0, 0, 0) then the final point
-    (its n_coll is the record's, as the cheap checks require of the last point)."""
+    (its n_coll is the record's, as the cheap checks require of the last point). ``house``: its
+    house_seed, by default 100 + episode (each episode a house of its own: house-level intervals are
+    then the episode-level ones)."""
+    house = 100 + episode if house is None else house
     if status == "error":
         return EpisodeRecord(task_id, task_hash, split, episode, agent, status="error", error="boom",
-                             privileged=list(privileged), agent_identity=identity(agent)).to_dict()  # fmt: skip
+                             privileged=list(privileged), agent_identity=identity(agent),
+                             house_seed=house).to_dict()  # fmt: skip
     pts = curve if curve is not None else [(0, 0, 0.0, 0.0), (n_steps, n_ann, miou, acc)]
     return EpisodeRecord(
         task_id, task_hash, split, episode, agent, metrics={"miou": miou, "acc": acc, "miou_top10": miou},
-        n_annotations=n_ann, n_collects=n_coll, n_steps=n_steps, privileged=list(privileged),
+        n_annotations=n_ann, n_collects=n_coll, n_steps=n_steps, privileged=list(privileged), house_seed=house,
         curve=[{"step": s, "n_ann": a, "n_coll": n_coll if i == len(pts) - 1 else 0, "miou": m, "acc": c}
                for i, (s, a, m, c) in enumerate(pts)],
         agent_identity=identity(agent), schema_version=1,  # no trajectory: a v1 record
@@ -184,7 +191,8 @@ def test_table1_means_intervals_counts_and_order():
     assert list(df["Method"]) == ["sf", "a", "b"]  # mIoU 0.5, 0.3 (a before b by name), 0.3
     a = df.set_index("Method").loc["a"]
     assert (a["mIoU"], a["mIoU_lo"], a["mIoU_hi"]) == pytest.approx((0.3, 0.2, 0.4))
-    assert (a["Acc"], a["#Ann"], a["#Coll"]) == pytest.approx((0.6, 5.0, 2.0))
+    assert (a["Acc"], a["#Annotate"], a["#Collect"]) == pytest.approx((0.6, 5.0, 2.0))
+    assert np.isnan(a["#Collisions"])  # v1 records hold no path
     assert (a["ok"], a["errors"]) == (2, 1)  # the error episode is counted, not averaged
     sf = df.set_index("Method").loc["sf"]
     assert (sf["mIoU"], sf["mIoU_lo"], sf["mIoU_hi"]) == (0.5, 0.5, 0.5)
@@ -192,23 +200,24 @@ def test_table1_means_intervals_counts_and_order():
         "depth",
         "pose",
     )
-    assert "#Steps" not in df.columns and df.attrs["protocol"] == "fixed_steps" and df.attrs["auc_n"] == 6
+    assert "#Steps" not in df.columns and df.attrs["protocol"] == "fixed_steps" and df.attrs["auc_n"] == 20
+    assert df.attrs["resample"] == "house" and df.attrs["n_houses"] == 2
     shown = format_table(df).set_index("Method")
     assert shown.loc["a", "mIoU"] == "0.300 [0.200, 0.400]"
-    assert shown.loc["a", "#Ann"] == "5.0 [4.0, 6.0]"
+    assert shown.loc["a", "#Annotate"] == "5.0 [4.0, 6.0]" and shown.loc["a", "#Collisions"] == "-"
     assert shown.loc["sf", "privileged"] == "floor_plan" and shown.loc["a", "privileged"] == "none"
 
 
 def test_table2_has_steps_and_the_auc_over_annotations():
-    curve0 = [(0, 0, 0.0, 0.0), (10, 1, 0.2, 0.5), (30, 3, 0.6, 0.7)]  # AUC@4 = (0.2*2 + 0.6*1) / 4 = 0.25
-    curve1 = [(0, 0, 0.0, 0.0), (10, 2, 0.4, 0.6), (40, 4, 0.8, 0.9)]  # AUC@4 = (0.4*2) / 4 = 0.2
+    curve0 = [(0, 0, 0.0, 0.0), (10, 1, 0.2, 0.5), (30, 3, 0.6, 0.7)]  # AUC@100 = (0.2*2 + 0.6*97) / 100
+    curve1 = [(0, 0, 0.0, 0.0), (10, 2, 0.4, 0.6), (40, 4, 0.8, 0.9)]  # AUC@100 = (0.4*2 + 0.8*96) / 100
     df = summarize([
         rec("a", 0, miou=0.6, n_ann=3, n_steps=30, task_id=FB, curve=curve0),
         rec("a", 1, miou=0.8, n_ann=4, n_steps=40, task_id=FB, curve=curve1),
     ])  # fmt: skip
     row = df.iloc[0]
-    assert "#Ann" not in df.columns and (row["#Steps"], row["#Coll"]) == pytest.approx((35.0, 2.0))
-    assert df.attrs["auc_n"] == 4 and row["AUC"] == pytest.approx(0.225)
+    assert "#Annotate" not in df.columns and (row["#Steps"], row["#Collect"]) == pytest.approx((35.0, 2.0))
+    assert df.attrs["auc_n"] == 100 and row["AUC@100"] == pytest.approx((0.586 + 0.776) / 2)
 
 
 def test_a_section_mixing_task_versions_is_rejected():
@@ -282,13 +291,18 @@ def test_leaderboard_is_byte_for_byte_reproducible_and_separates_the_floor_plan(
     assert "## evl/FixedSteps-v0 · val" in text and "do not edit by hand" in text
     assert "excluded from every mean" in text
     comparable, with_map = text.split("### Agents with the floor plan")
-    assert "| 1 | a | 0.300 [0.200, 0.400] |" in comparable and "| 2 / 1 | process | none |" in comparable
-    assert "| 2 | b | 0.300 [0.300, 0.300] |" in comparable and "depth, pose" in comparable
+    # a - b is -0.1 in one house and +0.1 in the other: a statistical tie
+    assert (
+        "| 1= | a | 0.300 [0.200, 0.400] |" in comparable
+        and "| 2 / 1 | process | none | 1 (61), – | – |" in comparable
+    )
+    assert "| 1= | b | 0.300 [0.300, 0.300] |" in comparable and "depth, pose" in comparable
     assert "| 1 | sf | 0.500 [0.500, 0.500] |" in with_map and "sf" not in comparable
     assert (
-        "| Rank | Method | mIoU | Acc | mIoU@10 | #Ann | #Coll | AUC@20 | Episodes (ok / errors) | Isolation "
-        "| Privileged |" in text
+        "| Rank | Method | mIoU | Acc | mIoU@10 | #Annotate | #Collect | #Collisions | AUC@20 | Episodes (ok / errors) "
+        "| Isolation | Privileged | Agent version (code) | Records date |" in text
     )
+    assert "resamples houses, not episodes" in text and "2 houses." in text
 
 
 def test_leaderboard_command_check_and_curves(tmp_path, capsys):
@@ -306,7 +320,7 @@ def test_leaderboard_command_check_and_curves(tmp_path, capsys):
     assert cli(["leaderboard", "--results", str(root), "--n-boot", "100", "--check"]) == 0
     append(results_path(root, FS, "a", "val"), rec("a", 3, miou=0.9))
     assert cli(["leaderboard", "--results", str(root), "--n-boot", "100", "--check"]) == 1
-    assert "+| 1 | a | " in capsys.readouterr().err  # the diff shows the new row
+    assert "+| 1= | a | " in capsys.readouterr().err  # the diff shows the new row
 
 
 def test_corrupt_results_file_gives_a_clear_error(tmp_path, capsys):
@@ -357,7 +371,7 @@ def test_score_command_keeps_only_the_episodes_asked_for(tmp_path, capsys):
     base = ["score", "--results", str(root), "--task", FS, "--split", "val", "--n-boot", "10"]
     assert cli(base + ["--episodes", "1", "--reference", "b"]) == 0
     out = capsys.readouterr().out
-    assert "0.400 [0.400, 0.400]" in out and "0.300 [0.200, 0.400]" not in out  # a: episode 1 only
+    assert "0.400 [-]" in out and "0.300 [0.200, 0.400]" not in out  # a: episode 1 only (one house)
     assert cli(base + ["--episodes", "5-1"]) == 2
     assert "bad episode range '5-1'" in capsys.readouterr().err
     assert cli(base + ["--episodes", "7"]) == 2  # nothing left to score
@@ -373,14 +387,14 @@ def test_score_command_can_resample_houses(tmp_path, capsys):
     root = tmp_path / "results"
     write_results(root, records)
     base = ["score", "--results", str(root), "--task", FS, "--split", "val", "--reference", "b"]
-    assert cli(base + ["--resample", "house"]) == 0
+    assert cli(base) == 0  # houses (the default)
     out = capsys.readouterr().out
     assert "intervals resample whole houses, 2 here" in out
     assert "0.500 [0.000, 1.000]" in out  # a's mIoU: either house alone
     assert "0.000 [-0.500, 0.500]" in out  # a - b
-    assert cli(base) == 0  # episodes (the default): narrower
+    assert cli(base + ["--resample", "episode"]) == 0  # episodes: narrower
     out = capsys.readouterr().out
-    assert "whole houses" not in out and "0.500 [0.000, 1.000]" not in out
+    assert "intervals resample episodes" in out and "0.500 [0.000, 1.000]" not in out
     assert cli(base + ["--resample", "house", "--episodes", "0-1"]) == 0  # one house: no interval
     assert "0.000 [-]" in capsys.readouterr().out
     write_results(root, [housed("c", 0, 0.5, None)])
@@ -486,3 +500,62 @@ def test_leaderboard_auc_does_not_depend_on_the_other_agents():
     assert auc_cell(section_markdown(alone, n_boot=50), "a") == auc_cell(
         section_markdown(crowded, n_boot=50), "a"
     )
+
+
+# ---- ranks with statistical ties, collisions, versions ---------------------------------------
+
+
+def test_dominance_ranks_count_the_agents_clearly_better():
+    # three houses, one episode each. A - B = +0.2 everywhere: A is clearly better than B. A - C =
+    # (0.1, 0.3, 0.05) > 0 everywhere: A is clearly better than C. C - B = (+0.2, -0.2, 0.0): every
+    # house drawn three times (probability 1/27 each, 3.7 % > 2.5 %) puts the interval at [-0.2, 0.2].
+    scores = {
+        "A": {0: 0.5, 1: 0.5, 2: 0.5},
+        "B": {0: 0.3, 1: 0.3, 2: 0.3},
+        "C": {0: 0.4, 1: 0.2, 2: 0.45},
+    }
+    houses = {0: 10, 1: 11, 2: 12}
+    assert stats.dominance_ranks(scores, clusters=houses) == {"A": 1, "B": 2, "C": 2}
+    assert stats.rank_labels([1, 2, 2]) == ["1", "2=", "2="]
+    assert stats.rank_labels([1, 1, 2]) == ["1=", "1=", "2"]
+    # the same episodes in one house: no house-level interval, so no agent is clearly better
+    one_house = dict.fromkeys(houses, 10)
+    assert stats.dominance_ranks(scores, clusters=one_house) == {"A": 1, "B": 1, "C": 1}
+    # a difference of exactly 0 is not above 0
+    assert stats.dominance_ranks({"x": {0: 0.3, 1: 0.3}, "y": {0: 0.3, 1: 0.3}}, clusters={0: 1, 1: 2}) == {
+        "x": 1,
+        "y": 1,
+    }
+
+
+def test_leaderboard_ranks_show_ties_and_pair_by_house():
+    from evl_bench.scoring.leaderboard import section_markdown
+
+    def agent(name: str, mious: list[float]) -> list[dict]:
+        return [rec(name, e, miou=m, acc=m, house=e // 2) for e, m in enumerate(mious)]
+
+    records = agent("A", [0.5] * 6) + agent("B", [0.3] * 6) + agent("C", [0.4, 0.4, 0.2, 0.2, 0.45, 0.45])
+    rows = [line for line in section_markdown(records, n_boot=2000).splitlines() if line.startswith("| ")]
+    assert [row.split(" | ")[:2] for row in rows[2:]] == [["| 1", "A"], ["| 2=", "C"], ["| 2=", "B"]]
+    assert "3 houses." in section_markdown(records, n_boot=50)
+
+
+def test_collisions_are_moves_that_left_the_pose_unchanged(make_record):
+    start = [0.0, 0.0, 0.0]
+    poses = [[0.25, 0.0, 0.0], [0.25, 0.0, 0.0], [0.25, 0.0, 0.26], [0.25, 0.0, 0.26], [0.25, 0.0, 0.26]]
+    d = make_record(actions=[0, 0, 3, 5, 1], poses=poses, start_pose=start).to_dict()
+    # move (moved), move (blocked), turn, annotate (in place: not a move), strafe (blocked)
+    assert tables.n_collisions(d) == 2
+    assert tables.n_collisions({**d, "schema_version": 1}) is None
+
+
+def test_leaderboard_of_v2_records_shows_collisions_version_and_date():
+    from evl_bench.scoring.leaderboard import section_markdown
+
+    records, _ = load_results(V2_RESULTS)
+    # bounce moves forward until it collides, then turns: one collision in each of the two episodes
+    assert [tables.n_collisions(r) for r in records] == [1, 1]
+    row = next(line for line in section_markdown(records, n_boot=50).splitlines() if "| bounce |" in line)
+    cells = row.split(" | ")
+    assert cells[7] == "1.0 [1.0, 1.0]"  # #Collisions, over houses 2000 and 2001
+    assert cells[-2:] == ["0.1.0 (34ad4bb2442e)", "2026-12-18 |"]

@@ -85,8 +85,13 @@ def cmd_score(args: argparse.Namespace, task_hash: Callable[[str], str] | None =
             df = summarize(recs, n_boot=args.n_boot, resample=args.resample)
             by_house = "; intervals resample whole houses" if args.resample == "house" else ""
             print(
-                f"\n{task_id} {split} ({df.attrs['protocol']}; AUC over 0..{df.attrs['auc_n']} annotations"
-                + (f"{by_house}, {df.attrs['n_houses']} here" if by_house else "")
+                f"\n{task_id} {split} ({df.attrs['protocol']}; AUC@{df.attrs['auc_n']}: mean mIoU over the "
+                f"first {df.attrs['auc_n']} annotations"
+                + (
+                    f"{by_house}, {df.attrs['n_houses']} here"
+                    if by_house
+                    else "; intervals resample episodes"
+                )
                 + ")"
             )
             print(format_table(df).to_string(index=False))
@@ -161,7 +166,7 @@ def register(
 ) -> None:
     """Add ``leaderboard``, ``score`` and ``bundle`` to an ``argparse`` subparsers object."""
     from evl_bench.scoring import stats
-    from evl_bench.scoring.tables import RESAMPLE
+    from evl_bench.scoring.tables import DEFAULT_RESAMPLE, RESAMPLE
 
     def common(p: argparse.ArgumentParser) -> None:
         p.add_argument("--results", default="results", help="results directory (default: results)")
@@ -195,9 +200,9 @@ def register(
     p.add_argument(
         "--resample",
         choices=RESAMPLE,
-        default="episode",
-        help="what the 95 %% intervals resample: episodes (default, the leaderboard's) or whole houses, "
-        "which includes the variation between houses (itself noisy with few houses; needs 2 or more)",
+        default=DEFAULT_RESAMPLE,
+        help="what the 95 %% intervals resample: whole houses (default, the leaderboard's), which includes "
+        "the variation between houses (needs 2 or more), or episodes",
     )
     p.set_defaults(func=lambda a: cmd_score(a, task_hash))
 

@@ -30,13 +30,12 @@ from evl_bench.scoring import checks, stats
 from evl_bench.scoring.bundle import MANIFEST, Bundle, check_task_hash, verify_bundle
 from evl_bench.scoring.official import partition
 from evl_bench.scoring.tables import (
-    AUC_HORIZON,
     PROTOCOLS,
     by_agent,
     format_table,
-    protocol_of,
     sections,
     summarize,
+    tie_ranks,
 )
 from evl_bench.scoring.verified import verified_rows
 
@@ -117,6 +116,26 @@ def _split_size_note(n: int | None) -> str:
 
 
 ISOLATION_TITLES = {"bwrap": "sandbox"}
+#: A cell the records cannot fill (schema-1 records hold no path and no agent identity).
+NOT_RECORDED = "–"
+
+
+def agent_version(records: Iterable[dict[str, Any]]) -> str:
+    """The agent versions and code hashes (schema-2 ``agent_identity``) of one row's records, e.g.
+    ``"0.1.0 (34ad4bb2442e)"``, sorted and comma-separated; ``–`` for records of schema 1."""
+    cells = set()
+    for r in records:
+        ident = r.get("agent_identity") if r.get("schema_version", 1) >= 2 else None
+        if isinstance(ident, dict) and ident.get("sha256"):
+            cells.add(f"{ident['version']} ({ident['sha256'].removeprefix('sha256:')[:12]})")
+        else:
+            cells.add(NOT_RECORDED)
+    return ", ".join(sorted(cells))
+
+
+def records_date(records: Iterable[dict[str, Any]]) -> str:
+    """The newest ``created`` date (YYYY-MM-DD, UTC) of one row's records; ``–`` when none has one."""
+    return max((r["created"][:10] for r in records if r.get("created")), default=NOT_RECORDED)
 
 
 def section_markdown(
@@ -128,35 +147,30 @@ def section_markdown(
 ) -> str:
     """The markdown section of one (task, split), its title at heading ``level``; ``verified`` holds the
     (task, split, agent) whose records a recorded replay verified."""
-    protocol = protocol_of(records[0]["task_id"], records[0].get("protocol"))
     r0 = records[0]
     n = checks.episode_count(r0["task_id"], r0["task_hash"], r0["split"])
-    complete = {agent: checks.completeness(recs, n) for agent, recs in by_agent(records).items()}
-    df = summarize(records, n_boot=n_boot, seed=seed, auc_n=AUC_HORIZON[protocol])
+    agents = by_agent(records)
+    complete = {agent: checks.completeness(recs, n) for agent, recs in agents.items()}
+    df = summarize(records, n_boot=n_boot, seed=seed, resample="house")
     a = df.attrs
     count_col = PROTOCOLS[a["protocol"]][0]
+    auc_col = f"AUC@{a['auc_n']}"
     shown = format_table(df)
+    shown["#Collisions"] = [
+        NOT_RECORDED if v != v else c for v, c in zip(df["#Collisions"], shown["#Collisions"], strict=True)
+    ]
     shown["Episodes (ok / errors)"] = [
         f"{ok} / {err}" + (f" ({ae} agent failure{'s' if ae > 1 else ''})" if ae else "")
         for ok, err, ae in zip(df["ok"], df["errors"], df["agent_errors"], strict=True)
     ]
     shown["Isolation"] = [ISOLATION_TITLES.get(m, m) for m in df["isolation"]]
-    shown = shown.rename(columns={"AUC": f"AUC@{a['auc_n']}"})
-    shown = shown[
-        [
-            "Method",
-            "mIoU",
-            "Acc",
-            "mIoU@10",
-            count_col,
-            "#Coll",
-            f"AUC@{a['auc_n']}",
-            "Episodes (ok / errors)",
-            "Isolation",
-            "privileged",
-        ]
-    ]
+    shown["Agent version (code)"] = [agent_version(agents[m]) for m in df["Method"]]
+    shown["Records date"] = [records_date(agents[m]) for m in df["Method"]]
     shown = shown.rename(columns={"privileged": "Privileged"})
+    shown = shown[
+        ["Method", "mIoU", "Acc", "mIoU@10", count_col, "#Collect", "#Collisions", auc_col,
+         "Episodes (ok / errors)", "Isolation", "Privileged", "Agent version (code)", "Records date"]
+    ]  # fmt: skip
     shown["Method"] = [
         m + (" (verified by replay)" if (a["task_id"], a["split"], m) in verified else "")
         for m in df["Method"]
@@ -167,7 +181,8 @@ def section_markdown(
     out = [
         f"{h} {a['task_id']} · {a['split']}\n",
         f"Protocol: {PROTOCOL_TITLES[a['protocol']]}. Task hash `{a['task_hash']}`. "
-        f"AUC@{a['auc_n']}: mean mIoU over the first {a['auc_n']} annotations (area under the "
+        f"{a['n_houses']} houses. "
+        f"{auc_col}: mean mIoU over the first {a['auc_n']} annotations (area under the "
         "mIoU-vs-annotations curve divided by its width; an episode's curve is held at its last value). "
         "mIoU is over the classes present in the reference views' ground truth; mIoU@10 over the 10 "
         "largest of them (the paper's reward mIoU)." + _split_size_note(n) + "\n",
@@ -176,8 +191,10 @@ def section_markdown(
               ("Agents with the floor plan (full spatial knowledge: an upper bound, not comparable)", uses_map & done))  # fmt: skip
     for title, mask in groups:
         if mask.any():
+            members = list(df["Method"][mask])
+            ranks = tie_ranks(records, members, n_boot=n_boot, seed=seed, resample="house")
             part = shown[mask.to_numpy()].reset_index(drop=True)
-            part.insert(0, "Rank", [str(i + 1) for i in range(len(part))])
+            part.insert(0, "Rank", stats.rank_labels([ranks[m] for m in members]))
             out += [f"{h}# {title}\n", markdown_table(part)]
     if not done.all():
         part = shown[(~done).to_numpy()].reset_index(drop=True)
@@ -203,7 +220,15 @@ def render_leaderboard(
         f"<!-- Generated by `{command}` from the result files; do not edit by hand. -->\n",
         f"Generated by `{command}` from the result files only (see docs/leaderboard.md for how to "
         "read it). Each metric is the mean over the episodes that finished, with its 95 % "
-        f"bootstrap interval over episodes in brackets ({n_boot} resamples, seed {seed}). An episode whose "
+        "bootstrap interval in brackets, which resamples houses, not episodes: a cluster bootstrap over the "
+        "section's houses (each draws as many houses as there are, with replacement, each with all its "
+        f"episodes; {n_boot} resamples, seed {seed}), since an episode's house decides much of its score; "
+        "`[-]`: a row from fewer than two houses has no such interval. "
+        "Rank: 1 + the number of agents of the same table whose paired, house-level bootstrap interval of "
+        "the mIoU difference to this one lies entirely above 0; a rank shared by several agents is a "
+        "statistical tie, printed `2=`. #Annotate, #Collect: Annotate and Collect actions. #Collisions: "
+        "movement actions that left the body in place, counted from the path that records of schema 2 hold; "
+        f"records of schema 1 hold no path (nor an agent version): {NOT_RECORDED}. An episode whose "
         "agent failed ended there, was scored as it stood and counts in every mean (the agent failures in "
         "brackets); episodes that ended in a benchmark error are counted as errors and excluded from every "
         "mean. Isolation: how the agent ran (sandbox: bubblewrap with limits; process: a plain child "

@@ -194,6 +194,37 @@ def paired_difference(
     return PairedDifference(est, len(common), dropped)
 
 
+def dominance_ranks(
+    scores: Mapping[str, Mapping[int, float]],
+    n_boot: int = N_BOOT,
+    seed: int = SEED,
+    level: float = LEVEL,
+    clusters: Mapping[int, Hashable] | None = None,
+) -> dict[str, int]:
+    """Ranks that show statistical ties: agent a's rank is 1 + the number of other agents b whose
+    paired bootstrap interval of mean(b - a) (:func:`paired_difference` over the episodes both have,
+    resampling ``clusters`` when given) lies entirely above 0 (its lower end > 0).
+
+    Agents that no one is clearly better than share rank 1; the rank counts the agents clearly
+    better, so it is not a position (three agents may rank 1, 1, 2). An interval that cannot be
+    formed (no shared episodes, or fewer than two clusters) puts no agent above another.
+    """
+    return {
+        a: 1
+        + sum(
+            paired_difference(scores[b], scores[a], n_boot, seed, level, clusters).diff.lo > 0
+            for b in scores
+            if b != a
+        )
+        for a in scores
+    }
+
+
+def rank_labels(ranks: Sequence[int]) -> list[str]:
+    """``"2"``, or ``"2="`` where another agent has the same rank (a statistical tie)."""
+    return [f"{r}=" if list(ranks).count(r) > 1 else str(r) for r in ranks]
+
+
 def step_values(
     xs: np.ndarray | list[float], ys: np.ndarray | list[float], grid: np.ndarray, fill: float
 ) -> np.ndarray:

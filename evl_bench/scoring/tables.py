@@ -1,11 +1,13 @@
 """The paper's result tables from episode records, with bootstrap intervals.
 
-- Table 1 (fixed steps): Method, mIoU, Acc, #Ann, #Coll.
-- Table 2 (fixed budget): Method, mIoU, Acc, #Steps, #Coll.
+- Table 1 (fixed steps): Method, mIoU, Acc, #Annotate, #Collect.
+- Table 2 (fixed budget): Method, mIoU, Acc, #Steps, #Collect.
 
 The protocol, and so the format, comes from the record's ``protocol`` field (the task spec's), and
 for records made before that field existed from the task registry (``protocol_of``); never from a name.
-Both tables also carry the area under the mIoU-vs-annotations curve (``AUC``), the episodes counted
+Both tables also carry the collisions (``#Collisions``, counted from the path of schema-2 records:
+:func:`n_collisions`), the area under the mIoU-vs-annotations curve up to the protocol's fixed horizon
+(``AUC@N``, :func:`episode_auc`, the one AUC of ``score`` and the leaderboard), the episodes counted
 (``ok`` / ``errors``, ``agent_errors`` among the ok ones), the privileged information and the
 isolation the agent ran under. Episodes whose agent failed (status ``"agent_error"``) were scored as
 they stood and count in every mean like ok ones; episodes with status ``"error"`` (the benchmark
@@ -15,12 +17,13 @@ failed) are counted but excluded from every mean.
 from __future__ import annotations
 
 import sys
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from evl_bench.actions import MOVEMENT_ACTIONS
 from evl_bench.env.tasks import FIXED_BUDGET, FIXED_STEPS, get_task
 from evl_bench.runner.records import SCORED, RecordError, isolation_mode
 from evl_bench.runner.selection import parse_episodes
@@ -28,7 +31,7 @@ from evl_bench.scoring import stats
 
 # protocol -> (column name, record field) of the third column; the others are shared.
 PROTOCOLS: dict[str, tuple[str, str]] = {
-    FIXED_STEPS: ("#Ann", "n_annotations"),
+    FIXED_STEPS: ("#Annotate", "n_annotations"),
     FIXED_BUDGET: ("#Steps", "n_steps"),
 }
 METRICS = (("mIoU", "miou"), ("Acc", "acc"), ("mIoU@10", "miou_top10"))
@@ -37,8 +40,9 @@ METRICS = (("mIoU", "miou"), ("Acc", "acc"), ("mIoU@10", "miou_top10"))
 #: steps, the whole 100-annotation budget for fixed budget (the paper's figure 5).
 AUC_HORIZON = {FIXED_STEPS: 20, FIXED_BUDGET: 100}
 Section = tuple[str, str]  # (task_id, split)
-#: What a bootstrap interval resamples: episodes (the leaderboard's), or whole houses.
-RESAMPLE = ("episode", "house")
+#: What a bootstrap interval resamples: whole houses (the default, the leaderboard's), or episodes.
+RESAMPLE = ("house", "episode")
+DEFAULT_RESAMPLE = "house"
 
 
 def protocol_of(task_id: str, protocol: str | None = None) -> str:
@@ -111,7 +115,7 @@ def house_of(record: dict[str, Any]) -> int:
     if house is None:
         raise RecordError(
             f"{record.get('agent')} episode {record.get('episode')} has no house_seed: "
-            "house-level intervals need it (rerun the episode, or resample episodes)"
+            "house-level intervals (the default) need it: rerun the episode, or use `score --resample episode`"
         )
     return int(house)
 
@@ -127,52 +131,80 @@ def ann_curve(record: dict[str, Any], y: str = "miou") -> tuple[np.ndarray, np.n
     return np.array([p["n_ann"] for p in pts], dtype=float), np.array([p[y] for p in pts], dtype=float)
 
 
-def auc_horizon(records: Iterable[dict[str, Any]]) -> int:
-    """The annotation count the AUC runs to: the most annotations of any ok episode in the section."""
-    return max((r["n_annotations"] for r in records if r["status"] in SCORED), default=0)
+def auc_horizon(protocol: str) -> int:
+    """The annotation count N the AUC runs to, fixed per protocol (:data:`AUC_HORIZON`)."""
+    return AUC_HORIZON[protocol_of("", protocol)]
+
+
+def episode_auc(record: dict[str, Any], protocol: str) -> float:
+    """The episode's AUC@N (N = :func:`auc_horizon`): the area under its mIoU-vs-annotations step
+    curve on [0, N] divided by N, the curve 0 before its first measurement and held after its last."""
+    return stats.step_auc(*ann_curve(record), auc_horizon(protocol))
+
+
+def has_path(record: dict[str, Any]) -> bool:
+    """Whether the record holds its path (schema 2: ``start_pose``, ``actions`` and ``poses``)."""
+    return record.get("schema_version", 1) >= 2 and bool(record.get("start_pose"))
+
+
+def n_collisions(record: dict[str, Any]) -> int | None:
+    """The movement actions after which the pose did not change (a blocked move leaves the body where
+    it was), counted from a schema-2 record's path; None for a record that holds no path (schema 1)."""
+    if not has_path(record):
+        return None
+    before = [list(record["start_pose"]), *record["poses"][:-1]]
+    return sum(
+        a in MOVEMENT_ACTIONS and list(p) == list(q)
+        for a, p, q in zip(record["actions"], record["poses"], before, strict=True)
+    )
 
 
 def summarize(
     records: list[dict[str, Any]],
     n_boot: int = stats.N_BOOT,
     seed: int = stats.SEED,
-    auc_n: int | None = None,
-    resample: str = "episode",
+    resample: str = DEFAULT_RESAMPLE,
 ) -> pd.DataFrame:
     """One row per agent for one (task, split): the paper's table for its protocol, with intervals.
 
-    Columns: ``Method``; for each of mIoU, Acc, the protocol's count (#Ann or #Steps), #Coll and
-    AUC the mean and ``<col>_lo`` / ``<col>_hi``; ``ok`` (scored: status ok or agent_error),
-    ``errors`` (benchmark errors, excluded), ``agent_errors``; ``privileged`` (a sorted tuple);
-    ``isolation`` (the isolation modes of its records, e.g. "bwrap"). ``AUC`` is the mean over episodes of the area under the mIoU-vs-annotations step curve
-    on [0, N] divided by N, where N (``df.attrs["auc_n"]``) is ``auc_n`` if given, else the most
-    annotations of any ok episode in the section (an episode's curve counts 0 before its first measurement and is held
-    after its last). Rows are sorted by mIoU (best first), then name. ``df.attrs`` holds task_id,
-    split, task_hash, protocol, auc_n, resample and n_houses (the houses resampled, None by episode).
+    Columns: ``Method``; for each of mIoU, Acc, mIoU@10, the protocol's count (#Annotate or #Steps),
+    #Collect, #Collisions and ``AUC@N`` the mean and ``<col>_lo`` / ``<col>_hi``; ``ok`` (scored:
+    status ok or agent_error), ``errors`` (benchmark errors, excluded), ``agent_errors``;
+    ``privileged`` (a sorted tuple); ``isolation`` (the isolation modes of its records, e.g. "bwrap").
+    ``AUC@N`` is the mean of :func:`episode_auc` over episodes, N = :func:`auc_horizon` of the
+    protocol (``df.attrs["auc_n"]``). ``#Collisions`` (:func:`n_collisions`) is NaN for a row with a
+    scored record that holds no path (schema 1). Rows are sorted by mIoU (best first), then name.
+    ``df.attrs`` holds task_id, split, task_hash, protocol, auc_n, resample and n_houses (the houses
+    resampled, None by episode).
 
-    ``resample`` picks what the intervals resample (:data:`RESAMPLE`): ``"episode"`` (the default,
-    the leaderboard's) or ``"house"``, whole houses, which includes the variation between houses.
+    ``resample`` picks what the intervals resample (:data:`RESAMPLE`): ``"house"`` (the default, the
+    leaderboard's: whole houses with all their episodes, which includes the variation between houses)
+    or ``"episode"``.
     """
     _check_resample(resample)
     task_id, split, task_hash, protocol = _section_info(records)
     count_col, count_field = PROTOCOLS[protocol]
-    n_auc = auc_horizon(records) if auc_n is None else auc_n
-    columns = [*(m for m, _ in METRICS), count_col, "#Coll", "AUC"]
+    n_auc = auc_horizon(protocol)
+    auc_col = f"AUC@{n_auc}"
+    columns = [*(m for m, _ in METRICS), count_col, "#Collect", "#Collisions", auc_col]
     rows = []
     all_houses: set[int] = set()
     for agent, recs in by_agent(records).items():
         ok = [r for r in recs if r["status"] in SCORED]
+        paths = [n_collisions(r) for r in ok]
         values = {
             **{col: [r["metrics"][f] for r in ok] for col, f in METRICS},
             count_col: [r[count_field] for r in ok],
-            "#Coll": [r["n_collects"] for r in ok],
-            "AUC": [stats.step_auc(*ann_curve(r), n_auc) for r in ok] if n_auc > 0 else [],
+            "#Collect": [r["n_collects"] for r in ok],
+            "#Collisions": paths if None not in paths else [],
+            auc_col: [episode_auc(r, protocol) for r in ok],
         }
         row: dict[str, Any] = {"Method": agent}
         houses = [house_of(r) for r in ok] if resample == "house" else None
         all_houses.update(houses or ())
         for col in columns:
-            est = stats.bootstrap_ci(values[col], n_boot=n_boot, seed=seed, clusters=houses)
+            x = values[col]
+            est = stats.bootstrap_ci(x, n_boot=n_boot, seed=seed, clusters=houses if x else None)
             row.update({col: est.value, f"{col}_lo": est.lo, f"{col}_hi": est.hi})
         row.update(
             ok=len(ok),
@@ -197,33 +229,63 @@ def summarize(
     return df
 
 
+def episode_houses(records: Iterable[dict[str, Any]]) -> dict[int, int]:
+    """Episode index -> house (:func:`house_of`) of the scored records (one section: an episode index
+    names the same house for every agent)."""
+    return {r["episode"]: house_of(r) for r in records if r["status"] in SCORED}
+
+
+def tie_ranks(
+    records: list[dict[str, Any]],
+    agents: Sequence[str],
+    n_boot: int = stats.N_BOOT,
+    seed: int = stats.SEED,
+    resample: str = DEFAULT_RESAMPLE,
+) -> dict[str, int]:
+    """Each of ``agents``' rank by final mIoU among ``agents``, statistical ties shared
+    (:func:`stats.dominance_ranks`): 1 + the number of them whose paired bootstrap interval (over
+    houses by default) of the mIoU difference to it lies entirely above 0."""
+    _check_resample(resample)
+    scores = {
+        a: {r["episode"]: r["metrics"]["miou"] for r in recs if r["status"] in SCORED}
+        for a, recs in by_agent(records).items()
+        if a in agents
+    }
+    missing = [a for a in agents if a not in scores]
+    if missing:
+        raise ValueError(f"no records of agent(s) {missing}")
+    clusters = episode_houses(records) if resample == "house" else None
+    return stats.dominance_ranks({a: scores[a] for a in agents}, n_boot=n_boot, seed=seed, clusters=clusters)
+
+
 def paired_table(
     records: list[dict[str, Any]],
     reference: str,
     n_boot: int = stats.N_BOOT,
     seed: int = stats.SEED,
-    resample: str = "episode",
+    resample: str = DEFAULT_RESAMPLE,
 ) -> pd.DataFrame:
     """Per agent, the mean paired difference (agent - reference) in mIoU and Acc on shared episodes.
 
     Only episodes that both agents finished ok are paired (by episode index); the others are
     dropped and counted in ``dropped``. Columns: Method, ``d_mIoU``, ``d_mIoU_lo``, ``d_mIoU_hi``,
-    the same for Acc, ``pairs``, ``dropped``; same row order as ``summarize``. ``resample="house"``:
-    the intervals resample whole houses (an episode index names the same house for every agent).
+    the same for Acc, ``pairs``, ``dropped``; same row order as ``summarize``. ``resample="house"``
+    (the default): the intervals resample whole houses (an episode index names the same house for
+    every agent).
     """
     _check_resample(resample)
     _section_info(records)
     agents = by_agent(records)
     if reference not in agents:
         raise ValueError(f"reference agent {reference!r} has no results here; agents: {', '.join(agents)}")
-    houses = (
-        {r["episode"]: house_of(r) for r in records if r["status"] in SCORED} if resample == "house" else None
-    )
+    houses = episode_houses(records) if resample == "house" else None
 
     def scores(agent: str, field: str) -> dict[int, float]:
         return {r["episode"]: r["metrics"][field] for r in agents[agent] if r["status"] in SCORED}
 
-    order = [m for m in summarize(records, n_boot=1, seed=seed)["Method"] if m != reference]
+    order = [
+        m for m in summarize(records, n_boot=1, seed=seed, resample="episode")["Method"] if m != reference
+    ]
     columns = ["Method", *(f"d_{c}{s}" for c, _ in METRICS for s in ("", "_lo", "_hi")), "pairs", "dropped"]
     rows = []
     for agent in order:
