@@ -66,6 +66,11 @@ def load(path: str | os.PathLike) -> pd.DataFrame:
     RecordError names what is wrong. Task versions are not checked against the registry (the frame
     carries ``task_hash``: filter on it before comparing rows).
     """
+    return records_frame(load_records(path))
+
+
+def load_records(path: str | os.PathLike) -> list[dict[str, Any]]:
+    """The checked records of a results folder, one results file or a bundle (see :func:`load`)."""
     p = Path(path)
     if not p.exists():
         raise RecordError(f"{p}: no such results folder, results file or bundle")
@@ -79,7 +84,7 @@ def load(path: str | os.PathLike) -> pd.DataFrame:
         records, _ = load_results(p)
     else:
         raise RecordError(f"{p}: not a results folder, a .jsonl results file or a bundle")
-    return records_frame(records)
+    return records
 
 
 def score_matrix(df: pd.DataFrame, metric: str = "miou") -> pd.DataFrame:
