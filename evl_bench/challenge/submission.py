@@ -162,14 +162,22 @@ def check_member_path(path: str) -> str:
 
 
 def check_requirement(text: str) -> str:
-    """The normalised PEP 508 string of ``text``, else SubmissionError."""
+    """The normalised PEP 508 string of ``text``, else SubmissionError; a direct reference
+    (``name @ URL``: a local path, an archive, a VCS) is refused, since pip would build it on the host,
+    outside the sandbox, running its ``setup.py``."""
     try:
-        return str(Requirement(text))
+        req = Requirement(text)
     except InvalidRequirement as e:
         why = str(e).splitlines()[0] if str(e) else "invalid"
         raise SubmissionError(
             f"requirement {text!r} is not a PEP 508 requirement ({why}); e.g. 'scikit-learn>=1.4'"
         ) from None
+    if req.url is not None:
+        raise SubmissionError(
+            f"requirement {text!r} is a direct reference (name @ URL); the host installs wheels from the "
+            "package index only: require it by name and version, or pack its code with --include"
+        )
+    return str(req)
 
 
 def check_name_version(name: str, version: str) -> None:
@@ -518,7 +526,34 @@ def _check_manifest(dest: Path, files: dict[str, tuple[str, int]]) -> Manifest:
         raise SubmissionError(f"the entry file {manifest.entry!r} is not a member of the archive")
     if manifest.kind == "wheel" and (len(declared) != 1 or not next(iter(declared)).endswith(".whl")):
         raise SubmissionError("a wheel submission holds exactly one .whl member")
+    if manifest.kind == "wheel":
+        for r in wheel_requirements(dest / "files" / manifest.members[0].path):
+            check_requirement(r)  # pip installs a wheel's own dependencies as it does --requires
     return dataclasses.replace(manifest, root=dest / "files")
+
+
+def wheel_requirements(wheel: Path) -> list[str]:
+    """The ``Requires-Dist`` lines of a wheel's METADATA (read with a cap), else SubmissionError."""
+    try:
+        with zipfile.ZipFile(wheel) as z:
+            names = [n for n in z.namelist() if n.count("/") == 1 and n.endswith(".dist-info/METADATA")]
+            if len(names) != 1:
+                raise SubmissionError(f"{wheel.name}: a wheel needs exactly one .dist-info/METADATA")
+            with z.open(names[0]) as f:
+                data = f.read(_HEADER_MEMBER_BYTES + 1)
+    except (zipfile.BadZipFile, OSError, zlib.error, EOFError) as e:
+        raise SubmissionError(
+            f"{wheel.name}: not a readable wheel ({e}); build it with `evl-bench submit`"
+        ) from None
+    if len(data) > _HEADER_MEMBER_BYTES:
+        raise SubmissionError(f"{wheel.name}: its METADATA is over {_HEADER_MEMBER_BYTES} bytes")
+    text = data.decode("utf-8", errors="replace")
+    head = text.split("\n\n", 1)[0]  # the headers; the long description follows a blank line
+    return [
+        line.split(":", 1)[1].strip()
+        for line in head.splitlines()
+        if line.lower().startswith("requires-dist:")
+    ]
 
 
 def parse_manifest(data: Any) -> Manifest:
@@ -571,6 +606,11 @@ def install(
     from the package index unless the host already satisfies them."""
     if manifest.root is None:
         raise SubmissionError("open the submission first (open_submission gives its manifest with its files)")
+    wheel_reqs = (
+        wheel_requirements(manifest.root / manifest.members[0].path) if manifest.kind == "wheel" else []
+    )
+    for r in (*manifest.requires, *wheel_reqs):  # a Manifest made by hand, not opened: checked here too
+        check_requirement(r)
     venv = Path(dest_dir).resolve() / "venv"
     if venv.exists():
         raise SubmissionError(f"{venv} exists; install into a new folder")
@@ -591,8 +631,10 @@ def install(
         file, sep, cls = manifest.entry.partition(":")
         spec = str(venv / "agent" / file) + (f":{cls}" if sep else "")
     if packages:
+        # --only-binary: pip never builds an sdist here (that would run its setup.py on the host,
+        # outside the sandbox); installing a wheel runs none of its code.
         cmd = [host_python, "-m", "pip", "--python", str(python), "install", "--no-input",
-               "--disable-pip-version-check", "-q", *packages]  # fmt: skip
+               "--disable-pip-version-check", "--only-binary=:all:", "-q", *packages]  # fmt: skip
         _run(cmd, f"installing {', '.join(manifest.requires) or 'the wheel'}")
     identity = {
         "name": manifest.name,

@@ -21,7 +21,7 @@ from typing import Any
 
 import evl_bench
 from evl_bench.runner.records import RecordError, find_results_files, read_results_file
-from evl_bench.scoring.checks import check_results_data
+from evl_bench.scoring.checks import challenge_round_id, check_results_data
 
 MANIFEST = "manifest.json"
 _ENTRY_KEYS = frozenset({"path", "sha256", "task_id", "task_hash", "split", "episodes"})
@@ -64,8 +64,8 @@ def make_bundle(results_dir: str | os.PathLike, agent: str, out: str | os.PathLi
     entries = []
     for p in find_results_files(results_dir):
         recs = read_results_file(p)
-        if not recs or recs[0]["agent"] != agent:
-            continue
+        if not recs or recs[0]["agent"] != agent or challenge_round_id(recs[0]["split"]) is not None:
+            continue  # a challenge round's records are the host's: official, never bundled
         name = f"results/{p.relative_to(results_dir).as_posix()}"
         files[name] = _canonical(recs)
         r0 = recs[0]
@@ -167,6 +167,12 @@ def verify_bundle(path: str | os.PathLike, task_hash: Callable[[str], str] | Non
                 "the file was changed after bundling"
             )
         recs = read_results_file(where, data=data)
+        rounds = sorted({rid for r in recs if (rid := challenge_round_id(r["split"])) is not None})
+        if rounds or challenge_round_id(entry["split"]) is not None:
+            raise BundleError(
+                f"{where}: records of challenge round {(rounds or [entry['split']])[0]}; official results "
+                "come only from the host's results folder: leave them out of the bundle"
+            )
         check_results_data(where, data)  # the cheap checks (scoring.checks), as for a results folder
         got = {
             "agent": agent,

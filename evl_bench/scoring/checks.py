@@ -26,6 +26,7 @@ from typing import Any, TypeGuard
 from evl_bench.actions import ANNOTATE, COLLECT, NUM_ACTIONS
 from evl_bench.env.actions import PRIVILEGED
 from evl_bench.env.tasks import FIXED_BUDGET, FIXED_STEPS, TaskSpec, get_task
+from evl_bench.runner.episode import EPISODE_THREADS
 from evl_bench.runner.records import SCORED, RecordError, numbered_records
 
 IDENTITY_SOURCES = ("file", "distribution", "module", "submission")
@@ -299,13 +300,31 @@ def check_identity(d: dict[str, Any]) -> list[Problem]:
     return out
 
 
+def check_threads(d: dict[str, Any]) -> list[Problem]:
+    """A v2 record computed with the runner's torch thread count (``EPISODE_THREADS``): replay computes
+    with the count a record names, so a record claiming another count would replay "exactly" an episode
+    the runner never computes that way (and a forger could shop among thread counts for a better float)."""
+    versions = d.get("versions")
+    if (
+        not isinstance(d.get("schema_version"), int)
+        or d["schema_version"] < 2
+        or not isinstance(versions, dict)
+    ):
+        return []
+    threads = versions.get("torch_threads", EPISODE_THREADS)
+    if type(threads) not in (int, str) or str(threads) != str(EPISODE_THREADS):
+        return [Problem("threads", f"versions.torch_threads is {threads!r}; the runner computes every episode "
+                                   f"with {EPISODE_THREADS} (docs/task.md, Determinism): run it with evl-bench run")]  # fmt: skip
+    return []
+
+
 def record_problems(d: dict[str, Any], task: TaskSpec | None = None) -> list[Problem]:
     """Every broken invariant of one record; ``task`` is the task version it was made with (None when
     unknown: the protocol's limits and the episode address are then not checked)."""
     out = check_types(d)
     if out:
         return out  # the other checks assume the types
-    out = check_curve(d) + check_counts(d) + check_trajectory(d) + check_identity(d)
+    out = check_curve(d) + check_counts(d) + check_trajectory(d) + check_identity(d) + check_threads(d)
     if task is not None:
         out += check_protocol(d, task) + check_address(d, task)
     return out

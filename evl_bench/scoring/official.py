@@ -3,7 +3,8 @@
 A record of split ``challenge:<round_id>`` is official when its round file is revealed (the secret
 is in it, checked against the commitment by ``load_round``), its tag checks with that secret
 (``challenge.tags.check_tag``), it names the round's task version and commitment and the house and
-start the secret derives for its episode, and its agent ran in the bubblewrap sandbox. A record of a
+start the secret derives for its episode, and its agent ran in the bubblewrap sandbox; an agent's
+records of a round all come from one submission (one ``agent_identity``). A record of a
 round not yet revealed cannot be checked by anyone but the host: it is not shown (one line says how
 many). A record whose tag does not check is a forgery (or was edited after tagging): an error.
 """
@@ -49,6 +50,21 @@ def round_problem(d: dict[str, Any], rnd: Any) -> str | None:
     return None
 
 
+def mixed_submission(records: Iterable[dict[str, Any]]) -> str | None:
+    """Why an agent's records of one round come from more than one submission (two agent identities:
+    e.g. the best episodes of two code versions picked into one row), or None."""
+    first: dict[str, dict[str, Any]] = {}
+    for d in records:
+        seen = first.setdefault(d["agent"], d)
+        if d.get("agent_identity") != seen.get("agent_identity"):
+            return (
+                f"{d['agent']}'s records come from two submissions (episode {seen['episode']}: "
+                f"{seen.get('agent_identity')}, episode {d['episode']}: {d.get('agent_identity')}); an official "
+                "row holds the records of one submission: evaluate one submission on the whole round"
+            )
+    return None
+
+
 def partition(records: Iterable[dict[str, Any]]) -> Partition:
     """Split ``records`` (see the module docstring); RecordError for a challenge record of an unknown
     round or one that fails its revealed round's checks."""
@@ -75,6 +91,9 @@ def partition(records: Iterable[dict[str, Any]]) -> Partition:
             why = round_problem(d, rnd)
             if why is not None:
                 raise RecordError(f"{d['agent']} challenge:{rid} episode {d['episode']}: check tag: {why}")
+        mixed = mixed_submission(recs)
+        if mixed is not None:
+            raise RecordError(f"challenge:{rid}: {mixed}")
         sandboxed = [d for d in recs if isolation_mode(d) == OFFICIAL_ISOLATION]
         if len(sandboxed) < len(recs):
             out.notes.append(
