@@ -129,6 +129,27 @@ def test_a_sandboxed_agent_finds_no_secret_and_no_house_seed_anywhere_it_can_rea
     assert (pkg / "red1.secret").read_text().strip() == SECRET.hex()  # the file was there to find
 
 
+def test_an_agent_reference_naming_a_plain_folder_on_sys_path_does_not_bind_it(tmp_path, monkeypatch):
+    """A wheel submission's entry ``results.agent:A`` made the host bind the top-level module
+    ``results`` wherever the host finds it: with a checkout on sys.path (PYTHONPATH, ``python -m``
+    from the checkout) that is the checkout's results folder, a namespace package, bound whole into
+    the sandbox (a round's earlier records name its houses and starts). Only real packages are bound."""
+    from evl_bench.agents.isolation import _extra_modules
+    from evl_bench.agents.plugins import resolve
+    from evl_bench.agents.sandbox import python_paths
+
+    host = tmp_path / "checkout"
+    (host / "results" / "evl__TinyFixedSteps-v0").mkdir(parents=True)
+    (host / "results" / "evl__TinyFixedSteps-v0" / "challenge-r.jsonl").write_text('{"house_seed": 1}\n')
+    (host / "realpkg").mkdir()
+    (host / "realpkg" / "__init__.py").write_text("")
+    monkeypatch.syspath_prepend(str(host))
+    assert _extra_modules(resolve("results.agent:A")) == ["results"]
+    _, binds = python_paths(["results", "realpkg"])
+    assert not any(b == host / "results" or host / "results" in b.parents for b in binds)
+    assert host / "realpkg" in binds  # a regular package (an installed agent's) is still bound
+
+
 # ---- 2. forged official rows -------------------------------------------------------------------
 
 

@@ -245,12 +245,14 @@ def _importable_name(p: Path) -> bool:
 
 
 def _module_location(name: str) -> Path | None:
-    """The folder (package) or file (module) a top-level module would be imported from."""
+    """The folder (package) or file (module) a top-level module would be imported from; None for a
+    namespace package: any folder on ``sys.path`` is one (a checkout's ``results/``, ``docs/``), and an
+    agent reference names it at will (``results.x:Agent``), so it is never bound whole."""
     try:
         spec = importlib.util.find_spec(name)
     except (ImportError, ValueError):
         return None
-    if spec is None:
+    if spec is None or (spec.submodule_search_locations is not None and spec.origin in (None, "namespace")):
         return None
     if spec.submodule_search_locations:
         return Path(next(iter(spec.submodule_search_locations))).resolve()
