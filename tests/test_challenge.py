@@ -198,6 +198,6 @@ def test_a_venv_agent_gets_what_its_pth_files_add_and_nothing_else_of_those_fold
     (checkout / "notes.txt").write_text("private")
     site = tmp_path / "venv" / "lib" / "python3.11" / "site-packages"
     site.mkdir(parents=True)
-    (site / "_host.pth").write_text(f"# host\nimport os\n{checkout}\n{tmp_path / 'missing'}\n")
+    (site / "_evl_bench_host.pth").write_text(f"# host\nimport os\n{checkout}\n{tmp_path / 'missing'}\n")
     binds = venv_binds(str(tmp_path / "venv" / "bin" / "python"))
     assert binds == [tmp_path / "venv", checkout.resolve() / "pkg_a", checkout.resolve() / "pkg_b"]

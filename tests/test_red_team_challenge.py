@@ -150,6 +150,22 @@ def test_an_agent_reference_naming_a_plain_folder_on_sys_path_does_not_bind_it(t
     assert host / "realpkg" in binds  # a regular package (an installed agent's) is still bound
 
 
+def test_a_pth_file_from_a_submitted_wheel_binds_nothing_of_the_host(tmp_path):
+    """A wheel may install a ``.pth`` file into the venv; its lines must not make the host bind the
+    folders they name (their packages and modules) into the sandbox: only the host's own file counts."""
+    from evl_bench.agents.sandbox import HOST_PTH, venv_binds
+
+    private = tmp_path / "host-home"
+    (private / "hostconfig").mkdir(parents=True)
+    (private / "hostconfig" / "__init__.py").write_text("TOKEN = 'x'\n")
+    (private / "settings.py").write_text("TOKEN = 'x'\n")
+    site = tmp_path / "venv" / "lib" / "python3.11" / "site-packages"
+    site.mkdir(parents=True)
+    (site / "zz_evil.pth").write_text(f"{private}\n")
+    (site / HOST_PTH).write_text("")
+    assert venv_binds(str(tmp_path / "venv" / "bin" / "python")) == [tmp_path / "venv"]
+
+
 # ---- 2. forged official rows -------------------------------------------------------------------
 
 

@@ -223,13 +223,18 @@ def importable_parts(folder: Path) -> list[Path]:
     return out
 
 
+#: The one ``.pth`` file of a submission's venv that the host writes (``challenge.submission.install``).
+HOST_PTH = "_evl_bench_host.pth"
+
+
 def venv_binds(python: str) -> list[Path]:
     """What the sandbox binds for an agent run by another environment's interpreter (a submission's
-    venv): the environment whole, and the importable parts of every folder its ``.pth`` files add
-    (the host's packages, an editable checkout), as for the host's own ``sys.path`` folders."""
+    venv): the environment whole, and the importable parts of every folder its ``HOST_PTH`` file adds
+    (the host's packages, an editable checkout), as for the host's own ``sys.path`` folders. Other
+    ``.pth`` files came with the submission's wheels: the host binds nothing they name."""
     venv = Path(python).absolute().parent.parent
     binds = [venv]
-    for pth in sorted(venv.glob("lib/python*/site-packages/*.pth")):
+    for pth in sorted(venv.glob(f"lib/python*/site-packages/{HOST_PTH}")):
         try:
             lines = pth.read_text().splitlines()
         except OSError:

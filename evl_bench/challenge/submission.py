@@ -44,6 +44,7 @@ from packaging.requirements import InvalidRequirement, Requirement
 from packaging.version import InvalidVersion, Version
 
 from evl_bench.agents.base import valid_name
+from evl_bench.agents.sandbox import HOST_PTH
 
 __all__ = [
     "DEFAULT_LIMITS", "FORMAT_VERSION", "MANIFEST_NAME", "InstalledAgent", "Manifest", "Member", "SubmissionError",
@@ -621,7 +622,7 @@ def install(
             [str(python), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"], "asking the venv"
         ).strip()
     )
-    (site / "_evl_bench_host.pth").write_text("".join(p + "\n" for p in host_paths(host_python)))
+    (site / HOST_PTH).write_text("".join(p + "\n" for p in host_paths(host_python)))
     packages = [*manifest.requires]
     if manifest.kind == "wheel":
         packages.append(str(manifest.root / manifest.members[0].path))
