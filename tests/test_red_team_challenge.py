@@ -338,6 +338,11 @@ def test_a_hand_written_verified_file_only_marks_records_whose_hashes_it_lists(t
     body["records"] = listed
     verified_path(path).write_text(json.dumps(body))
     assert verified_rows(root, recs) == {(TINY, "val", "me")}
+    # v1 records hold no actions: no verify --write ever lists them, and a hand-written file cannot mark them
+    v1 = [{k: v for k, v in d.items() if k not in ("actions", "poses")} | {"schema_version": 1} for d in recs]
+    body["records"] = {str(d["episode"]): record_hash(d) for d in v1}
+    verified_path(path).write_text(json.dumps(body))
+    assert verified_rows(root, v1) == frozenset()
 
 
 # ---- 3. submissions ----------------------------------------------------------------------------

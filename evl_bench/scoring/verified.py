@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import evl_bench
-from evl_bench.runner.records import results_path
+from evl_bench.runner.records import replayable, results_path
 
 VERIFIED_FORMAT = 1
 
@@ -57,14 +57,14 @@ def _listed(path: Path) -> dict[str, str]:
 def verified_rows(
     results_dir: str | os.PathLike, records: Iterable[dict[str, Any]]
 ) -> frozenset[tuple[str, str, str]]:
-    """The (task, split, agent) under ``results_dir`` whose every record is listed, with its current
-    hash, in its ``verified-<split>.json``."""
+    """The (task, split, agent) under ``results_dir`` whose every record is replayable (v2) and listed,
+    with its current hash, in its ``verified-<split>.json`` (a hand-written file cannot mark v1 records)."""
     groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
     for d in records:
         groups.setdefault((d["task_id"], d["split"], d["agent"]), []).append(d)
     out = set()
     for (task_id, split, agent), recs in groups.items():
         listed = _listed(verified_path(results_path(results_dir, task_id, agent, split)))
-        if listed and all(listed.get(str(d["episode"])) == record_hash(d) for d in recs):
+        if listed and all(replayable(d) and listed.get(str(d["episode"])) == record_hash(d) for d in recs):
             out.add((task_id, split, agent))
     return frozenset(out)
