@@ -262,6 +262,42 @@ def test_the_best_episodes_of_two_submissions_cannot_make_one_official_row(tmp_p
         render_leaderboard(load_results(root)[0])
 
 
+def test_evaluate_refuses_to_mix_two_submissions_in_one_results_file_before_counting(
+    tmp_path, rounds_dir, plugin
+):
+    """An interrupted evaluation of submission 1, then submission 2 of the same name with --resume
+    (its ledger entry is the last), would have finished submission 1's row with submission 2's code."""
+    from evl_bench.challenge.submission import ledger_path
+    from evl_bench.runner.evaluate import evaluate
+    from evl_bench.runner.run import RunSummary
+
+    rnd, secret_file = new_round(tmp_path)
+    ran: list[Any] = []
+
+    def fake_run(config: Any) -> RunSummary:
+        ran.append(config)
+        return RunSummary(path=tmp_path / "x.jsonl", agent=config.name)
+
+    results = tmp_path / "results"
+    kw: dict[str, Any] = {"results_dir": results, "run_fn": fake_run, "progress": False}
+    first = pack(plugin, tmp_path / "s1.tar.gz", "me", "1")
+    plugin.write_text(plugin.read_text() + "# version 2\n")
+    second = pack(plugin, tmp_path / "s2.tar.gz", "me", "2")
+    evaluate(first, rnd.round_id, secret_file, **kw)
+    sha1 = "sha256:" + open_submission(first, tmp_path / "o1").code_sha256
+    write(results, [tagged(rnd, 0, agent_identity={**identity(), "sha256": sha1})])  # then interrupted
+    evaluate(first, rnd.round_id, secret_file, **kw, resume=True)  # the same submission: fine
+    with pytest.raises(
+        SubmissionError, match="already holds 1 records of this submission; finish it with --resume"
+    ):
+        evaluate(first, rnd.round_id, secret_file, **kw)
+    with pytest.raises(SubmissionError, match="holds records of another submission"):
+        evaluate(second, rnd.round_id, secret_file, **kw)
+    with pytest.raises(SubmissionError, match="holds records of another submission"):
+        evaluate(second, rnd.round_id, secret_file, **kw, resume=True)
+    assert len(ran) == 2 and len(ledger_path(results, rnd.round_id).read_text().splitlines()) == 1
+
+
 def _hand_bundle(out: Path, recs: list[dict]) -> Path:
     data = b"".join(json.dumps(d, sort_keys=True, separators=(",", ":")).encode() + b"\n" for d in recs)
     name = "results/" + results_path("", TINY, recs[0]["agent"], recs[0]["split"]).as_posix()

@@ -29,6 +29,7 @@ from evl_bench.challenge.submission import (
     open_submission,
     record_submission,
 )
+from evl_bench.runner.records import RecordError, read_results_file, results_path
 from evl_bench.runner.run import RunConfig, RunSummary, run
 
 
@@ -45,6 +46,28 @@ def _load_round(round_id: str, secret_file: str | os.PathLike[str]) -> Round:
     rnd = load_round(round_id, secret_file)
     round_task(rnd)
     return rnd
+
+
+def check_results_file(path: Path, sha256: str, resume: bool) -> None:
+    """SubmissionError (before the submission counts) where the agent's results file of the round
+    already holds records: of another submission (an official row holds one submission's records),
+    or of this one without ``resume``."""
+    if not path.exists():
+        return
+    try:
+        recs = read_results_file(path)
+    except RecordError as e:
+        raise SubmissionError(str(e)) from None
+    other = sorted({str((d.get("agent_identity") or {}).get("sha256")) for d in recs} - {sha256})
+    if other:
+        raise SubmissionError(
+            f"{path} holds records of another submission ({other[0][:20]}...); an official row holds one "
+            "submission's records: move that file away before evaluating this one"
+        )
+    if recs and not resume:
+        raise SubmissionError(
+            f"{path} already holds {len(recs)} records of this submission; finish it with --resume"
+        )
 
 
 def evaluate(
@@ -74,6 +97,8 @@ def evaluate(
         manifest = open_submission(archive, work / "submission", limits)
         rnd = get_round(round_id, secret_file)  # a wrong secret fails before the submission counts
         ledger = ledger_path(results_dir, round_id)
+        check_results_file(results_path(results_dir, rnd.task_id, manifest.name, f"challenge:{round_id}"),
+                           "sha256:" + manifest.code_sha256, resume)  # fmt: skip
         if resume:
             entry = last_submission(ledger, manifest.name)
             if entry is None or entry["sha256"] != "sha256:" + manifest.code_sha256:
