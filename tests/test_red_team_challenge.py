@@ -129,6 +129,24 @@ def test_a_sandboxed_agent_finds_no_secret_and_no_house_seed_anywhere_it_can_rea
     assert (pkg / "red1.secret").read_text().strip() == SECRET.hex()  # the file was there to find
 
 
+def test_the_hosts_default_secret_folder_is_always_hidden_from_the_agent(tmp_path, monkeypatch):
+    """Also when the round's secret comes from another --secret-file (or none): the default folder
+    holds the host's other rounds' secrets."""
+    from evl_bench.agents.sandbox import bwrap_command
+    from evl_bench.runner.run import RunConfig, sandbox_config
+
+    secrets = tmp_path / "home" / ".evl-bench" / "secrets"
+    secrets.mkdir(parents=True)
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    config = RunConfig(agent=str(PLUGINS / "good_agent.py"), task_id=TINY, split="val",
+                       results_dir=tmp_path / "r", sandbox=False)  # fmt: skip
+    sandbox = sandbox_config(config)
+    assert str(secrets) in sandbox.hidden
+    if shutil.which("bwrap"):  # bound from a folder above it (a home on sys.path), it is masked
+        args = bwrap_command(["true"], sandbox, [tmp_path / "home"], {})
+        assert args[args.index(str(secrets)) - 1] == "--tmpfs"
+
+
 def test_an_agent_reference_naming_a_plain_folder_on_sys_path_does_not_bind_it(tmp_path, monkeypatch):
     """A wheel submission's entry ``results.agent:A`` made the host bind the top-level module
     ``results`` wherever the host finds it: with a checkout on sys.path (PYTHONPATH, ``python -m``
@@ -244,6 +262,16 @@ def test_a_copied_record_file_in_another_agents_folder_is_refused(tmp_path, roun
     C.reveal_round(rnd.round_id, secret_file)
     with pytest.raises(RecordError, match="results of agent 'me' .* also come from"):
         load_results(root)
+
+
+def test_an_official_row_with_its_bad_episode_dropped_is_incomplete_and_not_ranked(tmp_path, rounds_dir):
+    rnd, secret_file = new_round(tmp_path)
+    root = tmp_path / "results"
+    write(root, [tagged(rnd, 0)])  # episode 1 left out of the file
+    C.reveal_round(rnd.round_id, secret_file)
+    official = render_leaderboard(load_results(root)[0], n_boot=20).split("## Self-reported")[0]
+    ranked, incomplete = official.split("Incomplete (not ranked")
+    assert "| me" not in ranked and "incomplete (1 of 2 episodes)" in incomplete
 
 
 def test_the_best_episodes_of_two_submissions_cannot_make_one_official_row(tmp_path, rounds_dir):

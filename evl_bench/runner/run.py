@@ -26,7 +26,14 @@ from evl_bench.agents.sandbox import (
     SandboxUnavailable,
     sandbox_problem,
 )
-from evl_bench.challenge.rounds import Round, RoundError, load_round, parse_challenge_split, round_task
+from evl_bench.challenge.rounds import (
+    Round,
+    RoundError,
+    default_secret_file,
+    load_round,
+    parse_challenge_split,
+    round_task,
+)
 from evl_bench.runner import records
 from evl_bench.runner.backends import BACKENDS, Backend, LocalBackend, RayBackend
 from evl_bench.runner.episode import DEFAULT_ENV_MODULE, Job, env_module
@@ -112,6 +119,7 @@ def sandbox_config(config: RunConfig) -> SandboxConfig:
         hidden.append(str(Path(config.ray_temp_dir).resolve()))
     if config.secret_file is not None:  # a round's secret: its whole folder stays out of sight
         hidden.append(str(Path(config.secret_file).resolve().parent))
+    hidden.append(str(default_secret_file("x").parent.resolve()))  # and the host's other rounds' secrets
     for p in config.agent_paths:
         if not Path(p).exists():
             raise RunError(f"--agent-path {p}: no such file or folder")
