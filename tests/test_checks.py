@@ -204,7 +204,7 @@ def test_an_incomplete_split_is_listed_apart_and_not_ranked(tmp_path, make_recor
 
 
 def test_verified_mark_needs_every_current_record_hash(tmp_path, make_record):
-    recs = [tiny_record(make_record, e, agent="a") for e in range(2)]
+    recs = [v2(tiny_record(make_record, e, agent="a")) for e in range(2)]  # only v2 records replay
     write(tmp_path, recs)
     path = results_path(tmp_path, TINY, "a", "val")
     stored = read_results_file(path)
