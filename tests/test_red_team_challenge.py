@@ -147,6 +147,22 @@ def test_the_hosts_default_secret_folder_is_always_hidden_from_the_agent(tmp_pat
         assert args[args.index(str(secrets)) - 1] == "--tmpfs"
 
 
+def test_a_round_not_revealed_never_runs_its_agent_unsandboxed(tmp_path, rounds_dir):
+    """Unsandboxed, an agent (a submission a host ran with sandbox off, say after the agent printed a
+    fake "bwrap:" failure at load) could read the secret file and send it out over the network."""
+    from evl_bench.runner.run import RunConfig, RunError, prepare
+
+    rnd, secret_file = new_round(tmp_path)
+    config = RunConfig(agent=f"{PLUGINS / 'good_agent.py'}:GoodAgent", task_id=TINY, split=rnd.split, sandbox=False,
+                       secret_file=str(secret_file), results_dir=tmp_path / "r", progress=False)  # fmt: skip
+    with pytest.raises(RunError, match="round red1 is not revealed: its agent runs only in the sandbox"):
+        prepare(config)
+    C.reveal_round(rnd.round_id, secret_file)  # once revealed the secret is public: replays, debugging
+    from dataclasses import replace
+
+    assert prepare(replace(config, secret_file=None)).todo == [0, 1]
+
+
 def test_an_agent_reference_naming_a_plain_folder_on_sys_path_does_not_bind_it(tmp_path, monkeypatch):
     """A wheel submission's entry ``results.agent:A`` made the host bind the top-level module
     ``results`` wherever the host finds it: with a checkout on sys.path (PYTHONPATH, ``python -m``

@@ -192,6 +192,11 @@ def prepare(config: RunConfig) -> Plan:
     except (KeyError, ValueError) as e:
         raise RunError(str(e.args[0]) if e.args else str(e)) from None
     challenge = challenge_of(config)
+    if challenge is not None and not config.sandbox and not challenge.revealed:
+        raise RunError(
+            f"round {challenge.round_id} is not revealed: its agent runs only in the sandbox (unsandboxed it "
+            "could read the round's secret and send it anywhere); drop --no-sandbox"
+        )
     if challenge is not None:
         n_episodes = challenge.num_episodes()
     elif config.split not in task.splits:
