@@ -184,10 +184,13 @@ def draw_trajectory(record: dict[str, Any], out: str | os.PathLike, thumb: int =
         f"{record['n_annotations']} Annotate, {record['n_collects']} Collect, {len(traj.collisions)} "
         f"collision{'' if len(traj.collisions) == 1 else 's'}; final mIoU {m.get('miou', float('nan')):.3f}",
         fontsize=8,
+        pad=16,
     )
     classes = ax.get_legend()  # plot_plan's, of the classes (upper right, outside the plan)
     handles, labels = ax.get_legend_handles_labels()
-    ax.legend(handles, labels, fontsize=7, loc="lower left", bbox_to_anchor=(1.0, 0.0), frameon=False)
+    # the markers' legend in one row between the title and the plan: the classes' fill the right side
+    ax.legend(handles, labels, fontsize=7, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=len(labels),
+              frameon=False, handletextpad=0.3, columnspacing=1.2)  # fmt: skip
     if classes is not None:
         ax.add_artist(classes)
     if thumbs:
