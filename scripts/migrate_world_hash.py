@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from evl_bench.env.tasks import TaskSpec, get_task, hash_of
+from evl_bench.runner.records import find_results_files
 
 TARGET_WORLD_VERSION = 1
 TARGET_TEXTURE_VERSION = 1
@@ -92,7 +93,7 @@ def migrate_file(path: Path, hashes: dict[str, tuple[str, str]]) -> tuple[str, i
 def migrate(root: Path, check: bool = False) -> dict[Path, int]:
     """Migrate every ``*.jsonl`` under ``root`` (all files are read before any is written)."""
     hashes: dict[str, tuple[str, str]] = {}
-    plan = {p: migrate_file(p, hashes) for p in sorted(root.rglob("*.jsonl"))}
+    plan = {p: migrate_file(p, hashes) for p in find_results_files(root)}  # not the submission ledgers
     if not check:
         for p, (text, n) in plan.items():
             if n:

@@ -160,7 +160,8 @@ def test_the_sandboxed_agent_cannot_reach_the_secret(tmp_path, rounds_dir):
     assert summary.n_ok == 1, summary.errors
     log = (summary.path.parent / "logs" / "challenge-t1-0.log").read_text()
     seen = json.loads(log.strip().splitlines()[-1])
-    assert seen["secret_files"] == [] and seen["revealed_rounds"] == []
+    assert seen["secret_files"] == []  # revealed rounds (round 1 is committed) may be read; this one is not
+    assert not [r for r in seen["revealed_rounds"] if r.endswith("/t1.json")]
     assert SECRET.hex() not in log and str(secret_path) not in log
     assert not any(str(v) in log for v in rnd.episode_address(0))
     record = json.loads(summary.path.read_text())
