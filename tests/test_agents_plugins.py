@@ -225,3 +225,14 @@ def test_check_agent_times_each_call_against_the_limit():
     limit = r"act\(\) at step 1 took 0.\d s; the runner allows 0.01 s per call"
     with pytest.raises(AgentCheckError, match=limit):
         check_agent(SlowAgent(), env_module_name="fake_env", step_timeout=0.01)
+
+
+def test_agents_of_one_package_have_different_code_identities():
+    """The five baselines come from one package: their identities still differ (the hash covers what
+    loads each), so the relabel check never takes one for another's relabelled copy."""
+    from evl_bench.agents.plugins import code_identity
+
+    names = ["random", "rotate", "bounce", "frontier", "space-filler"]
+    hashes = {code_identity(n, n)["sha256"] for n in names}
+    assert len(hashes) == 5
+    assert code_identity("bounce", "x")["sha256"] == code_identity("bounce", "y")["sha256"]  # not the name

@@ -166,10 +166,11 @@ def _single_agent_class(module: Any, spec: str) -> Any:
     )
 
 
-def _sha256_files(files: list[tuple[str, Path]]) -> str:
-    """sha256 over ``"<name> <sha256 of its bytes>"`` lines, sorted by name."""
+def _sha256_files(files: list[tuple[str, Path]], entry: str) -> str:
+    """sha256 over ``"<name> <sha256 of its bytes>"`` lines, sorted by name, and the line ``entry
+    <what loads the agent>``: agents of one package (the five baselines) are different code."""
     lines = sorted(f"{name} {hashlib.sha256(p.read_bytes()).hexdigest()}" for name, p in files)
-    return "sha256:" + hashlib.sha256("\n".join(lines).encode()).hexdigest()
+    return "sha256:" + hashlib.sha256("\n".join([*lines, f"entry {entry}"]).encode()).hexdigest()
 
 
 def _package_files(module_name: str) -> list[tuple[str, Path]]:
@@ -187,24 +188,27 @@ def code_identity(ref: AgentRef | str, name: str) -> dict[str, str]:
     """What a record says about the agent's code: ``name``, ``version``, ``sha256`` and ``source``.
 
     A file agent: the file's sha256 (version "file"). An entry point of an installed distribution:
-    its files as the distribution's RECORD lists them (its metadata and byte code left out; source "distribution", its version); an
-    editable install lists no source files, so the source files of the agent's top-level package are
-    hashed instead (source "module"). A ``module:Class``: that package's source files."""
+    its files as the distribution's RECORD lists them (its metadata and byte code left out; source
+    "distribution", its version); an editable install lists no source files, so the source files of the agent's top-level package are
+    hashed instead (source "module"). A ``module:Class``: that package's source files. Every hash
+    also covers what loads the agent (the entry point's ``module:attr``, the file's class), so two
+    agents of one package never share an identity."""
     ref = resolve(ref) if isinstance(ref, str) else ref
     if ref.kind == "file":
         path = Path(ref.target)
         return {
             "name": name,
             "version": "file",
-            "sha256": _sha256_files([(path.name, path)]),
+            "sha256": _sha256_files([(path.name, path)], f"{path.name}:{ref.attr or ''}"),
             "source": "file",
         }
     module, version, files = ref.target, "unknown", []
+    entry_value = f"{ref.target}:{ref.attr or ''}"
     if ref.kind == "entry-point":
         entry = next((e for e in list_agents() if e.name == ref.target), None)
         if entry is None:
             raise PluginError(f"no installed agent named {ref.target!r}")
-        module = split_ref(entry.value)[0]
+        module, entry_value = split_ref(entry.value)[0], entry.value
         if entry.distribution is not None:
             dist = importlib.metadata.distribution(entry.distribution)
             version = dist.version
@@ -216,10 +220,10 @@ def code_identity(ref: AgentRef | str, name: str) -> dict[str, str]:
                 return {
                     "name": name,
                     "version": version,
-                    "sha256": _sha256_files(files),
+                    "sha256": _sha256_files(files, entry_value),
                     "source": "distribution",
                 }
     files = _package_files(module)
     if not files:
         raise PluginError(f"cannot find the source of agent {ref.spec!r} to identify it")
-    return {"name": name, "version": version, "sha256": _sha256_files(files), "source": "module"}
+    return {"name": name, "version": version, "sha256": _sha256_files(files, entry_value), "source": "module"}
