@@ -237,7 +237,7 @@ def round_task(rnd: Round) -> TaskSpec:
 def _houses_usable(task: TaskSpec, rnd: Round) -> bool:
     """Every house of the round generates and every start finds its reference views (as an episode
     would draw them), so that no episode of the round fails for want of a house."""
-    from evl_bench.env.reference import episode_rng, episode_start, sample_reference_views
+    from evl_bench.env.reference import episode_views
     from evl_bench.world.house import generate_house
     from evl_bench.world.navigation import NavGrid
 
@@ -247,9 +247,8 @@ def _houses_usable(task: TaskSpec, rnd: Round) -> bool:
             nav = NavGrid.from_house(generate_house(seed, size=task.house_size))
             for s in range(rnd.starts):
                 _, start_index = rnd.episode_address(e + s)
-                start = episode_start(task.episode_seed, rnd.split, seed, start_index, nav)
-                rng = episode_rng(task.episode_seed, rnd.split, seed, start_index, "reference")
-                sample_reference_views(nav, rng, start, task.reference_radius_m, task.n_reference)
+                episode_views(task.episode_seed, rnd.split, seed, start_index, nav, task.reference_radius_m,
+                              task.n_reference)  # fmt: skip
         except (RuntimeError, ValueError):
             return False
     return True

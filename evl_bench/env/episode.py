@@ -33,7 +33,7 @@ import numpy as np
 
 from evl_bench.actions import ANNOTATE, is_movement
 from evl_bench.env import rewards as R
-from evl_bench.env.reference import episode_rng, episode_start, sample_near, sample_reference_views
+from evl_bench.env.reference import episode_rng, episode_views, sample_near
 from evl_bench.env.summary import CurvePoint, EpisodeSummary, Metrics
 from evl_bench.env.tasks import EpisodeTable, TaskSpec
 from evl_bench.perception import flow as F
@@ -173,11 +173,11 @@ class Episode:
         def rng(stream: str) -> np.random.Generator:
             return episode_rng(self.task.episode_seed, split, house_seed, start_index, stream)
 
-        start = episode_start(self.task.episode_seed, split, house_seed, start_index, nav)
+        start, self.reference_poses = episode_views(
+            self.task.episode_seed, split, house_seed, start_index, nav, self.task.reference_radius_m,
+            self.task.n_reference,
+        )  # fmt: skip
         self.start_pose = start.to_list()
-        self.reference_poses = sample_reference_views(
-            nav, rng("reference"), start, self.task.reference_radius_m, self.task.n_reference
-        )
         poses = [start] + sample_near(nav, rng("bodies"), start, n_bodies - 1)
         with self.timed("render"):
             refs = [self.world.scene.render(p) for p in self.reference_poses]

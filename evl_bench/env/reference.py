@@ -44,6 +44,16 @@ def sample_reference_views(
     return poses
 
 
+def episode_views(
+    episode_seed: str, split: str, house_seed: int, start_index: int, nav, radius_m: float, n: int
+) -> tuple[Pose2D, list[Pose2D]]:
+    """The start pose and the ``n`` reference views of an evaluation episode, as every episode draws
+    them (the env, a round's house check, a trajectory map)."""
+    start = episode_start(episode_seed, split, house_seed, start_index, nav)
+    rng = episode_rng(episode_seed, split, house_seed, start_index, "reference")
+    return start, sample_reference_views(nav, rng, start, radius_m, n)
+
+
 def sample_near(nav, rng: np.random.Generator, start: Pose2D, n: int, radius_m: float = 1.5) -> list[Pose2D]:
     """Start poses of the other bodies of a multi-agent episode: within ``radius_m`` of the first."""
     return nav.sample_poses(rng, start.xy, radius_m, n) if n > 0 else []

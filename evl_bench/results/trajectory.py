@@ -86,7 +86,7 @@ def reference_poses(record: dict[str, Any], nav: Any) -> list[Pose2D]:
     """The episode's reference views, drawn as the environment draws them (``env.reference``) for the
     task version the record names; RecordError if that version is not the registered one, or if the
     start it gives is not the record's (the map would show another episode's references)."""
-    from evl_bench.env.reference import episode_rng, episode_start, sample_reference_views
+    from evl_bench.env.reference import episode_views
     from evl_bench.scoring.checks import registered_task
 
     task = registered_task(record["task_id"], record["task_hash"])
@@ -95,15 +95,15 @@ def reference_poses(record: dict[str, Any], nav: Any) -> list[Pose2D]:
             f"{record['task_id']} {record['task_hash']} is not the registered task version: cannot draw its "
             "reference views (use the evl-bench version that made the record)"
         )
-    args = (task.episode_seed, record["split"], record["house_seed"], record["start_index"])
-    start = episode_start(*args, nav)
+    start, refs = episode_views(
+        task.episode_seed, record["split"], record["house_seed"], record["start_index"], nav,
+        task.reference_radius_m, task.n_reference,
+    )  # fmt: skip
     if [start.x, start.y, start.yaw] != list(record["start_pose"]):
         raise RecordError(
             f"the task gives start {start}, the record {record['start_pose']}: not this episode"
         )
-    return sample_reference_views(
-        nav, episode_rng(*args, "reference"), start, task.reference_radius_m, task.n_reference
-    )
+    return refs
 
 
 def thumb_steps(annotated: list[int], n: int = MAX_THUMBS) -> list[int]:
