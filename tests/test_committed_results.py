@@ -36,3 +36,18 @@ def test_shipped_rl_policy_is_a_committed_evaluated_export(monkeypatch):
     for f in ("policy.zip", "rl_meta.json", "backbone.pt", "curves.csv"):
         assert (SHIPPED_AGENT / f).read_bytes() == (export / f).read_bytes(), f"{f} differs from {export}"
     assert list(RESULTS.glob(f"*/{name}-sampled/*.jsonl")), f"no committed results for {name}-sampled"
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not (RESULTS / "curves").is_dir(), reason="no committed figures yet")
+def test_committed_figures_match_the_result_files():
+    """results/curves holds exactly the figures the result files give, byte for byte (what
+    `evl-bench leaderboard --results results --curves results/curves --check` checks; ~30 s)."""
+    from evl_bench.scoring.curves import render_curves
+    from evl_bench.scoring.leaderboard import load_results
+
+    records, _ = load_results(RESULTS, task_hash=registry_task_hash)
+    figures = render_curves(records)
+    assert sorted(p.name for p in (RESULTS / "curves").glob("*.png")) == sorted(figures)
+    stale = [name for name, data in figures.items() if (RESULTS / "curves" / name).read_bytes() != data]
+    assert not stale, f"stale: {stale}; run `evl-bench leaderboard --results results --curves results/curves`"

@@ -262,7 +262,12 @@ def test_curves_png_written_with_one_line_per_agent(tmp_path):
     records = table_records()
     fig, ax = plt.subplots()
     draw_curves(ax, records, "n_ann", "miou", n_boot=50)
-    assert [line.get_label() for line in ax.get_lines()] == ["a", "b", "sf"]
+    labels = [line.get_label() for line in ax.get_lines()]
+    assert [x for x in labels if not x.startswith("_")] == ["a", "b", "sf"]
+    assert set(labels) - {"a", "b", "sf"} == {
+        "_b held",
+        "_sf held",
+    }  # b and sf end at 4 and 5 of 6 annotations
     plt.close(fig)
     paths = write_curves(records + [rec("a", 0, task_id=FB)], tmp_path, n_boot=50)
     assert [p.name for p in paths] == [

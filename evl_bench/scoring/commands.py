@@ -46,19 +46,32 @@ def cmd_leaderboard(args: argparse.Namespace, task_hash: Callable[[str], str] | 
         rows = verified_rows(args.results, records)
         text = render_leaderboard(records, verified, command, n_boot=args.n_boot, verified=rows)
         same = sync_file(path, text, args.check)
-        for p in write_curves(records, args.curves, n_boot=args.n_boot) if args.curves else []:
-            print(f"wrote {p}")
+        figures = (
+            write_curves(records, args.curves, n_boot=args.n_boot, check=args.check) if args.curves else []
+        )
     except RecordError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    if args.check and not same:
+    if not args.check:
+        for p in figures:
+            print(f"wrote {p}")
+        print(f"{path} {'is up to date' if same else 'written'}")
+        return 0
+    if not same:
         old = path.read_text().splitlines(keepends=True) if path.is_file() else []
         sys.stderr.writelines(
             difflib.unified_diff(old, text.splitlines(keepends=True), str(path), "regenerated")
         )
         print(f"error: {path} differs from what the result files give; run `{command}`", file=sys.stderr)
+    if figures:  # with --check: the stale ones
+        print(
+            f"error: figures under {args.curves} differ from what the result files give "
+            f"({', '.join(p.name for p in figures)}); run `{command} --curves {shlex.quote(args.curves)}`",
+            file=sys.stderr,
+        )
+    if not same or figures:
         return 1
-    print(f"{path} {'is up to date' if same else 'written'}")
+    print(f"{path} is up to date" + (f", and the figures under {args.curves}" if args.curves else ""))
     return 0
 
 
@@ -184,7 +197,11 @@ def register(
     p.add_argument(
         "--check", action="store_true", help="write nothing; fail if the file differs from the results"
     )
-    p.add_argument("--curves", metavar="DIR", help="also write accuracy/mIoU curves as PNG into DIR")
+    p.add_argument(
+        "--curves",
+        metavar="DIR",
+        help="also write the mIoU/accuracy curves as PNG into DIR (with --check: compare)",
+    )
     p.set_defaults(func=lambda a: cmd_leaderboard(a, task_hash))
 
     p = subparsers.add_parser("score", help=SUMMARIES["score"], description=SUMMARIES["score"] + ".")

@@ -138,6 +138,12 @@ def records_date(records: Iterable[dict[str, Any]]) -> str:
     return max((r["created"][:10] for r in records if r.get("created")), default=NOT_RECORDED)
 
 
+def rank_order(ranks: Sequence[int]) -> list[int]:
+    """Row positions sorted by rank, rows of one rank kept in their order (mean mIoU, best first, as
+    :func:`summarize` sorts them), so that the ranks read in order down a table."""
+    return sorted(range(len(ranks)), key=lambda i: ranks[i])
+
+
 def section_markdown(
     records: list[dict[str, Any]],
     n_boot: int = stats.N_BOOT,
@@ -193,8 +199,9 @@ def section_markdown(
         if mask.any():
             members = list(df["Method"][mask])
             ranks = tie_ranks(records, members, n_boot=n_boot, seed=seed, resample="house")
-            part = shown[mask.to_numpy()].reset_index(drop=True)
-            part.insert(0, "Rank", stats.rank_labels([ranks[m] for m in members]))
+            order = rank_order([ranks[m] for m in members])
+            part = shown[mask.to_numpy()].iloc[order].reset_index(drop=True)
+            part.insert(0, "Rank", stats.rank_labels([ranks[members[i]] for i in order]))
             out += [f"{h}# {title}\n", markdown_table(part)]
     if not done.all():
         part = shown[(~done).to_numpy()].reset_index(drop=True)
@@ -226,7 +233,9 @@ def render_leaderboard(
         "`[-]`: a row from fewer than two houses has no such interval. "
         "Rank: 1 + the number of agents of the same table whose paired, house-level bootstrap interval of "
         "the mIoU difference to this one lies entirely above 0; a rank shared by several agents is a "
-        "statistical tie, printed `2=`. #Annotate, #Collect: Annotate and Collect actions. #Collisions: "
+        "statistical tie, printed `2=`. Rows are sorted by rank, then by mean mIoU: a row with a lower mean "
+        "can stand above another when some agent is significantly better than the other but not than it. "
+        "#Annotate, #Collect: Annotate and Collect actions. #Collisions: "
         "movement actions that left the body in place, counted from the path that records of schema 2 hold; "
         f"records of schema 1 hold no path (nor an agent version): {NOT_RECORDED}. An episode whose "
         "agent failed ended there, was scored as it stood and counts in every mean (the agent failures in "

@@ -149,22 +149,44 @@ def cluster_bootstrap_ci(
 
 
 def bootstrap_band(
-    values: np.ndarray, n_boot: int = N_BOOT, seed: int = SEED, level: float = LEVEL
+    values: np.ndarray,
+    n_boot: int = N_BOOT,
+    seed: int = SEED,
+    level: float = LEVEL,
+    clusters: np.ndarray | Sequence[Hashable] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mean and pointwise bootstrap interval of an ``(n_episodes, n_points)`` array of curves.
 
-    The same episode resamples are used at every point, so the band is that of whole curves.
+    The same resamples are used at every point, so the band is that of whole curves. With
+    ``clusters`` (one label per episode, e.g. its house) each resample draws whole clusters, as
+    :func:`cluster_bootstrap_ci` does with the same draws, so the band at a curve's last point is that
+    function's interval of the last values; fewer than two clusters give a NaN band.
     """
     values = np.asarray(values, dtype=float)
     if values.ndim != 2 or values.shape[0] == 0:
         raise ValueError(
             f"expected an (episodes, points) array with at least one episode, got {values.shape}"
         )
-    idx = bootstrap_indices(values.shape[0], n_boot, seed)
-    means = values[idx].mean(axis=1)  # (n_boot, n_points)
+    m = values.mean(axis=0)
+    if clusters is None:
+        member_of = np.arange(values.shape[0])
+    else:
+        clusters = np.asarray(clusters)
+        if clusters.shape != (values.shape[0],):
+            raise ValueError(
+                f"clusters must have one label per episode ({values.shape[0]}), got shape {clusters.shape}"
+            )
+        member_of = np.unique(clusters, return_inverse=True)[1].reshape(-1)
+        if member_of.max() < 1:
+            nan = np.full(m.shape, np.nan)
+            return m, nan, nan.copy()
+    k = int(member_of.max()) + 1
+    member = (member_of[None, :] == np.arange(k)[:, None]).astype(float)  # (k, n_episodes)
+    idx = bootstrap_indices(k, n_boot, seed)
+    draws = (idx[:, :, None] == np.arange(k)).sum(axis=1).astype(float)  # (n_boot, k): times drawn
+    means = (draws @ (member @ values)) / (draws @ member.sum(axis=1))[:, None]  # (n_boot, n_points)
     alpha = (1.0 - level) / 2.0
     lo, hi = np.quantile(means, [alpha, 1.0 - alpha], axis=0)
-    m = values.mean(axis=0)
     return m, np.minimum(lo, m), np.maximum(hi, m)
 
 

@@ -1,0 +1,231 @@
+"""The curves' figures: one colour per agent everywhere, legend outside the data, labelled final values,
+mIoU and accuracy panels, deterministic PNGs; and the leaderboard's rows in rank order."""
+
+from __future__ import annotations
+
+import argparse
+import re
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
+from matplotlib.text import Text  # noqa: E402
+
+from evl_bench.runner.records import EpisodeRecord, append, results_path  # noqa: E402
+from evl_bench.scoring import stats  # noqa: E402
+from evl_bench.scoring.commands import register  # noqa: E402
+from evl_bench.scoring.curves import (  # noqa: E402
+    agent_colour,
+    agent_linestyle,
+    curve_figure,
+    draw_curves,
+    render_curves,
+    spread_labels,
+    write_curves,
+)
+from evl_bench.scoring.leaderboard import rank_order, render_leaderboard  # noqa: E402
+from evl_bench.scoring.palette import KNOWN_COLOURS, OTHER_COLOURS, RL_SHADES  # noqa: E402
+
+FS = "evl/FixedSteps-v0"
+KNOWN = ["random", "rotate", "bounce", "frontier", "space-filler",
+         "rl-full-12k-sampled", "rl-full-29k-sampled", "rl-full-51k-sampled"]  # fmt: skip
+
+
+def rec(agent: str, episode: int, points: list[tuple[int, int, float, float]], *, split: str = "val",
+        privileged: tuple[str, ...] = (), house: int | None = None) -> dict:  # fmt: skip
+    """A v1 record whose curve is ``points`` as (step, n_ann, miou, acc); its final metrics the last point's."""
+    s, a, m, c = points[-1]
+    return EpisodeRecord(
+        FS, "h1", split, episode, agent, metrics={"miou": m, "acc": c, "miou_top10": m},
+        n_annotations=a, n_collects=0, n_steps=s, privileged=list(privileged),
+        house_seed=100 + episode if house is None else house,
+        curve=[{"step": s, "n_ann": a, "n_coll": 0, "miou": m, "acc": c} for s, a, m, c in points],
+        schema_version=1,
+    ).to_dict()  # fmt: skip
+
+
+def records(agents: dict[str, float]) -> list[dict]:
+    """Two episodes per agent, each rising from 0.05 to about ``final`` (mIoU; accuracy 0.5 above it)."""
+    return [
+        rec(a, e, [(0, 0, 0.05, 0.55), (4, 2, (0.05 + f) / 2, 0.5 + f / 2), (8, 3 + e, f + 0.01 * (e - 0.5), 0.5 + f)])
+        for a, f in agents.items()
+        for e in (0, 1)
+    ]  # fmt: skip
+
+
+def line_colours(recs: list[dict]) -> dict[str, str]:
+    fig, ax = plt.subplots()
+    draw_curves(ax, recs, "step", "miou", n_boot=50)
+    out = {str(line.get_label()): matplotlib.colors.to_hex(line.get_color()) for line in ax.get_lines()}
+    plt.close(fig)
+    return {k: v.upper() for k, v in out.items() if not k.startswith("_")}
+
+
+# ---- palette ---------------------------------------------------------------------------------
+
+
+def test_known_agents_have_distinct_fixed_colours_and_variants_share_their_base_hue():
+    colours = [agent_colour(a) for a in KNOWN]
+    assert len(set(colours)) == len(KNOWN) and colours == [KNOWN_COLOURS[a] for a in KNOWN]
+    assert agent_colour("frontier") == "#0072B2" and agent_colour("space-filler") == "#D55E00"
+    for base in ("bounce", "space-filler", "frontier"):
+        assert agent_colour(f"{base}-random-perception") == agent_colour(base)
+        assert (agent_linestyle(f"{base}-random-perception"), agent_linestyle(base)) == ("--", "-")
+
+
+def test_other_names_get_a_colour_from_the_name_alone():
+    # a function of the name only: pinned, so that a change of the scheme is a visible decision
+    assert agent_colour("my-agent") == agent_colour("my-agent") == "#88CCEE"
+    assert agent_colour("rl-agent-sampled") in RL_SHADES
+    assert {agent_colour(f"agent-{i}") for i in range(40)} <= set(OTHER_COLOURS)
+    assert len({agent_colour(f"agent-{i}") for i in range(40)}) > 4  # spread over the palette
+    assert re.fullmatch(r"#[0-9A-F]{6}", agent_colour("x"))
+
+
+def test_a_figure_draws_each_agent_in_its_colour_whatever_else_it_shows():
+    alone = line_colours(records({"zeta": 0.3}))
+    crowd = line_colours(records({"alpha": 0.2, "frontier": 0.4, "zeta": 0.3, "bounce": 0.1}))
+    assert alone["zeta"] == crowd["zeta"] == agent_colour("zeta")
+    assert crowd["frontier"] == "#0072B2" and crowd["bounce"] == agent_colour("bounce")
+
+
+# ---- label placement ---------------------------------------------------------------------------
+
+
+def test_spread_labels_pushes_close_labels_apart_symmetrically_and_keeps_far_ones():
+    assert spread_labels([0.5, 0.5], 0.1, 0.0, 1.0).tolist() == pytest.approx([0.45, 0.55])
+    assert spread_labels([0.9, 0.1, 0.5], 0.1, 0.0, 1.0).tolist() == pytest.approx([0.9, 0.1, 0.5])
+    p = spread_labels([0.30, 0.31, 0.32, 0.8], 0.05, 0.0, 1.0)
+    assert np.diff(np.sort(p)).min() >= 0.05 - 1e-12 and p[3] == pytest.approx(0.8)
+    assert p[:3].mean() == pytest.approx(0.31)  # least squares: the group stays centred
+    top = spread_labels([1.0, 1.0, 0.99], 0.1, 0.0, 1.0)
+    assert top.max() <= 1.0 + 1e-12 and np.diff(np.sort(top)).min() >= 0.1 - 1e-12
+    crowded = spread_labels(np.zeros(11), 0.5, 0.0, 1.0)  # cannot fit: the gap shrinks to fit [lo, hi]
+    assert crowded.min() >= -1e-12 and crowded.max() <= 1 + 1e-12
+
+
+# ---- figures -----------------------------------------------------------------------------------
+
+
+def test_figure_has_mIoU_and_accuracy_panels_a_legend_outside_and_labelled_final_values():
+    recs = records({"frontier": 0.40, "bounce": 0.395, "rotate": 0.39, "random": 0.1})
+    recs += records({"space-filler": 0.5})[:1]  # one of two episodes: flagged in the legend
+    recs = [dict(r, privileged=["floor_plan"]) if r["agent"] == "space-filler" else r for r in recs]
+    fig = curve_figure(recs, "n_ann", n_boot=50)
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    fig.draw(renderer)
+    top, bottom = fig.axes
+    assert top.get_ylabel() == "mIoU on the reference views" and bottom.get_ylabel() == "pixel accuracy"
+    assert bottom.get_xlabel() == "annotations"
+    title, note = (t.get_text() for t in fig.texts)
+    assert title == fig.get_suptitle() == "evl/FixedSteps-v0 · val split (2 episodes, 2 houses)"
+    assert note.startswith("mean over episodes; shaded: 95 % bootstrap band over houses")
+    legend = fig.legends[0]
+    box = legend.get_window_extent(renderer)
+    for ax in fig.axes:
+        assert not box.overlaps(ax.get_window_extent(renderer)), "the legend covers data"
+    assert [t.get_text() for t in legend.get_texts()][:2] == [
+        "space-filler (floor plan; only 1 of 2 episodes)", "frontier"
+    ]  # fmt: skip
+    for ax, y, finals in (
+        (top, "miou", {"frontier": 0.40, "bounce": 0.395}),
+        (bottom, "acc", {"rotate": 0.89}),
+    ):
+        labels = {t.get_text(): t for t in ax.texts}
+        for agent, value in finals.items():
+            assert f"{value:.3f} {agent}" in labels, (y, sorted(labels))
+            assert labels[f"{value:.3f} {agent}"].get_color() == agent_colour(agent)
+        boxes = sorted(
+            (Text.get_window_extent(t, renderer) for t in ax.texts), key=lambda b: b.y0
+        )  # no leader
+        assert all(a.y1 <= b.y0 + 0.5 for a, b in zip(boxes, boxes[1:], strict=False)), "labels overlap"
+        assert all(b.x0 > ax.get_window_extent(renderer).x1 for b in boxes), "labels lie on the data"
+    plt.close(fig)
+
+
+def test_render_curves_writes_steps_and_annotations_figures_per_section_deterministically(tmp_path):
+    recs = records({"frontier": 0.4, "rotate": 0.2}) + [
+        dict(r, split="challenge:r1") for r in records({"frontier": 0.3})
+    ]
+    first = render_curves(recs, n_boot=50)
+    assert list(first) == [
+        "evl__FixedSteps-v0__challenge-r1__vs_steps.png", "evl__FixedSteps-v0__challenge-r1__vs_annotations.png",
+        "evl__FixedSteps-v0__val__vs_steps.png", "evl__FixedSteps-v0__val__vs_annotations.png",
+    ]  # fmt: skip
+    assert render_curves(list(reversed(recs)), n_boot=50) == first  # byte for byte, whatever the order
+    for data in first.values():
+        assert data.startswith(b"\x89PNG") and b"tEXt" not in data and b"tIME" not in data
+        assert 5_000 < len(data) < 150_000
+    val = [r for r in recs if r["split"] == "val"]
+    assert [p.name for p in write_curves(val, tmp_path, n_boot=50)] == list(first)[2:]
+    assert write_curves(val, tmp_path, n_boot=50, check=True) == []
+    (tmp_path / "evl__FixedSteps-v0__val__vs_steps.png").write_bytes(b"old")
+    assert write_curves(val, tmp_path, n_boot=50, check=True) == [
+        tmp_path / "evl__FixedSteps-v0__val__vs_steps.png"
+    ]
+
+
+def test_leaderboard_check_fails_on_stale_figures(tmp_path, capsys):
+    root, png = tmp_path / "results", tmp_path / "png"
+    for r in records({"frontier": 0.4, "rotate": 0.2}):
+        append(results_path(root, r["task_id"], r["agent"], r["split"]), r)
+    parser = argparse.ArgumentParser(prog="evl-bench")
+    register(parser.add_subparsers(dest="command", required=True), None)
+
+    def cli(*extra: str) -> int:
+        args = parser.parse_args(
+            ["leaderboard", "--results", str(root), "--n-boot", "50", "--curves", str(png), *extra]
+        )
+        return args.func(args)
+
+    assert cli() == 0 and len(list(png.glob("*.png"))) == 2
+    assert cli("--check") == 0
+    (png / "evl__FixedSteps-v0__val__vs_annotations.png").write_bytes(b"old")
+    capsys.readouterr()
+    assert cli("--check") == 1
+    err = capsys.readouterr().err
+    assert "differ from what the result files give (evl__FixedSteps-v0__val__vs_annotations.png)" in err
+    assert "LEADERBOARD.md differs" not in err
+
+
+def test_band_over_houses_ends_at_the_leaderboards_interval():
+    rng = np.random.default_rng(1)
+    values = rng.random((12, 5))
+    houses = np.repeat(np.arange(4), 3)
+    m, lo, hi = stats.bootstrap_band(values, n_boot=500, seed=3, clusters=houses)
+    est = stats.cluster_bootstrap_ci(values[:, -1], houses, n_boot=500, seed=3)
+    assert (m[-1], lo[-1], hi[-1]) == pytest.approx((est.value, est.lo, est.hi))
+    m1, lo1, hi1 = stats.bootstrap_band(values, n_boot=500, seed=3, clusters=np.zeros(12))
+    assert m1 == pytest.approx(values.mean(axis=0)) and np.isnan(lo1).all() and np.isnan(hi1).all()
+    plain = stats.bootstrap_band(values, n_boot=500, seed=3)
+    idx = stats.bootstrap_indices(12, 500, 3)
+    assert plain[1] == pytest.approx(
+        np.minimum(np.quantile(values[idx].mean(axis=1), 0.025, axis=0), plain[0])
+    )
+
+
+# ---- leaderboard rank order ----------------------------------------------------------------------
+
+
+def test_rank_order_sorts_by_rank_keeping_the_mean_order_within_a_rank():
+    assert rank_order([1, 2, 1, 4]) == [0, 2, 1, 3]
+    assert rank_order([1, 1, 3]) == [0, 1, 2]
+
+
+def test_leaderboard_rows_read_in_rank_order():
+    """z beats y on every house, but not x, whose mean is just below y's (a wide spread): by mean the
+    ranks would read 1=, 2, 1=."""
+
+    def agent(name: str, mious: list[float]) -> list[dict]:
+        return [rec(name, e, [(0, 0, 0.0, 0.5), (256, 4, m, 0.8)]) for e, m in enumerate(mious)]
+
+    recs = agent("z", [0.6] * 4) + agent("y", [0.5] * 4) + agent("x", [0.0, 0.98, 0.0, 0.98])
+    text = render_leaderboard(recs, n_boot=500)
+    rows = [line.split(" | ")[:3] for line in text.splitlines() if re.match(r"\| \d", line)]
+    assert rows == [["| 1=", "z", "0.600 [0.600, 0.600]"], ["| 1=", "x", "0.490 [0.000, 0.980]"],
+                    ["| 2", "y", "0.500 [0.500, 0.500]"]]  # fmt: skip
+    assert "Rows are sorted by rank, then by mean mIoU" in text
