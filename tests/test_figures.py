@@ -169,6 +169,15 @@ def test_render_curves_writes_steps_and_annotations_figures_per_section_determin
     ]
 
 
+def test_a_section_without_scored_episodes_still_gets_its_figures():
+    failed = EpisodeRecord(FS, "h1", "val", 0, "a", status="error", error="boom", house_seed=100).to_dict()
+    figures = render_curves([failed], n_boot=20)
+    assert list(figures) == [
+        "evl__FixedSteps-v0__val__vs_steps.png",
+        "evl__FixedSteps-v0__val__vs_annotations.png",
+    ]
+
+
 def test_leaderboard_check_fails_on_stale_figures(tmp_path, capsys):
     root, png = tmp_path / "results", tmp_path / "png"
     for r in records({"frontier": 0.4, "rotate": 0.2}):

@@ -259,7 +259,7 @@ def curve_figure(
     titles = {a: legend_title(a, agents[a], c.scored, n_shown) for a, c in counts.items()}
     houses = {house_of(r) for recs in agents.values() for r in _scored(recs)}
     extent = agent_extent(records, x)
-    any_held = any(e < max(extent.values()) for e in extent.values())
+    any_held = any(e < max(extent.values()) for e in extent.values())  # False for no scored episode
     n_rows = math.ceil((len(counts) + 1 + any_held) / LEGEND_COLUMNS)
     top_in, gap_in, bottom_in = 0.75, 0.25, 0.65 + 0.2 * n_rows
     height = top_in + 2 * PANEL_IN + gap_in + bottom_in
