@@ -191,6 +191,9 @@ def test_leaderboard_check_fails_on_stale_figures(tmp_path, capsys):
         )
         return args.func(args)
 
+    (tmp_path / "file").write_text("")
+    args = parser.parse_args(["leaderboard", "--results", str(root), "--curves", str(tmp_path / "file")])
+    assert args.func(args) == 2 and "is a file; give a folder" in capsys.readouterr().err
     assert cli() == 0 and len(list(png.glob("*.png"))) == 2
     assert cli("--check") == 0
     (png / "evl__FixedSteps-v0__val__vs_annotations.png").write_bytes(b"old")

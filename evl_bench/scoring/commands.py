@@ -41,6 +41,9 @@ def cmd_leaderboard(args: argparse.Namespace, task_hash: Callable[[str], str] | 
 
     path = Path(args.out) if args.out else Path(args.results) / "LEADERBOARD.md"
     command = _leaderboard_command(args)
+    if args.curves and Path(args.curves).exists() and not Path(args.curves).is_dir():
+        print(f"error: --curves {args.curves} is a file; give a folder for the PNG figures", file=sys.stderr)
+        return 2
     try:
         records, verified = load_results(args.results, args.bundle, task_hash)
         rows = verified_rows(args.results, records)
