@@ -120,3 +120,15 @@ def test_find_results_files_is_sorted_and_rejects_a_missing_root(tmp_path, make_
     ]
     with pytest.raises(RecordError, match="no such results directory"):
         find_results_files(tmp_path / "nope")
+
+
+def test_find_results_files_skips_the_archive_and_the_ledgers(tmp_path, make_record):
+    append(results_path(tmp_path, "evl/FixedSteps-v0", "a", "val"), make_record(0))
+    archived = results_path(tmp_path / "archive" / "two-threads", "evl/FixedSteps-v0", "a", "val")
+    append(archived, make_record(0))
+    append(tmp_path / "challenges" / "round-1" / "submissions.jsonl", make_record(0))
+    assert [p.relative_to(tmp_path).as_posix() for p in find_results_files(tmp_path)] == [
+        "evl__FixedSteps-v0/a/val.jsonl"
+    ]
+    # the archive is a results directory of its own
+    assert find_results_files(tmp_path / "archive" / "two-threads") == [archived]

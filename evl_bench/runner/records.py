@@ -335,13 +335,20 @@ def read_results_file(path: str | os.PathLike, data: bytes | None = None) -> lis
     return out
 
 
+#: Top-level folders of a results directory that hold no results files: the submission ledgers
+#: (``evl_bench.challenge.submission.ledger_path``) and superseded records kept as data
+#: (``archive/<reason>/<task slug>/<agent>/<split>.jsonl``, e.g. records made before the one-thread
+#: rule; ``evl-bench leaderboard --results results/archive/<reason>`` reads them on their own).
+NOT_RESULTS = ("challenges", "archive")
+
+
 def find_results_files(root: str | os.PathLike) -> list[Path]:
     """Every ``*.jsonl`` results file under ``root``, sorted by relative path (a stable order); not
-    the submission ledgers under ``root/challenges/`` (``evl_bench.challenge.submission.ledger_path``)."""
+    the files under :data:`NOT_RESULTS`."""
     root = Path(root)
     if not root.is_dir():
         raise RecordError(f"{root}: no such results directory")
-    found = (p for p in root.rglob("*.jsonl") if p.is_file() and p.relative_to(root).parts[0] != "challenges")
+    found = (p for p in root.rglob("*.jsonl") if p.is_file() and p.relative_to(root).parts[0] not in NOT_RESULTS)
     return sorted(found, key=lambda p: p.relative_to(root).as_posix())
 
 
