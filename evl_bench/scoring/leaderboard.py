@@ -134,8 +134,12 @@ def agent_version(records: Iterable[dict[str, Any]]) -> str:
 
 
 def records_date(records: Iterable[dict[str, Any]]) -> str:
-    """The newest ``created`` date (YYYY-MM-DD, UTC) of one row's records; ``–`` when none has one."""
-    return max((r["created"][:10] for r in records if r.get("created")), default=NOT_RECORDED)
+    """The ``created`` dates (YYYY-MM-DD, UTC) of one row's records: one date, or the oldest and the
+    newest (``2026-12-14 – 2026-12-18``) when they differ; ``–`` when none has one."""
+    dates = sorted({r["created"][:10] for r in records if r.get("created")})
+    if not dates:
+        return NOT_RECORDED
+    return dates[0] if len(dates) == 1 else f"{dates[0]} – {dates[-1]}"
 
 
 def rank_order(ranks: Sequence[int]) -> list[int]:
