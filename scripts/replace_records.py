@@ -52,7 +52,9 @@ def check_pair(old: dict, new: dict, where: str) -> None:
     """Raise ReplaceError unless ``new`` may replace ``old``."""
     for key in ("task_id", "task_hash", "split", "agent", "episode"):
         if old[key] != new[key]:
-            raise ReplaceError(f"{where}: the re-run's {key} is {new[key]!r}, the committed record's {old[key]!r}")
+            raise ReplaceError(
+                f"{where}: the re-run's {key} is {new[key]!r}, the committed record's {old[key]!r}"
+            )
     if new["status"] != "ok":
         raise ReplaceError(f"{where}: the re-run ended with status {new['status']!r}; run it again")
     threads = str((new.get("versions") or {}).get("torch_threads", ""))
@@ -111,10 +113,14 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     for r in reps:
         old, new = json.loads(r.old_line), json.loads(r.new_line)
-        print(f"{r.rel} episode {r.episode}: mIoU {old['metrics']['miou']:.4f} -> {new['metrics']['miou']:.4f}")
+        print(
+            f"{r.rel} episode {r.episode}: mIoU {old['metrics']['miou']:.4f} -> {new['metrics']['miou']:.4f}"
+        )
     if not args.check:
         apply(reps, args.results, args.reason)
-        print(f"replaced {len(reps)} records; the old ones are under {args.results / 'archive' / args.reason}")
+        print(
+            f"replaced {len(reps)} records; the old ones are under {args.results / 'archive' / args.reason}"
+        )
     return 0
 
 

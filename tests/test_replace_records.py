@@ -63,7 +63,9 @@ def test_check_writes_nothing(tmp_path, make_record, rep):
         (1, "1", {"status": "error", "error": "boom"}, "status 'error'"),
     ],
 )
-def test_a_bad_rerun_stops_before_any_write(tmp_path, make_record, rep, capsys, episode, threads, fields, message):
+def test_a_bad_rerun_stops_before_any_write(
+    tmp_path, make_record, rep, capsys, episode, threads, fields, message
+):
     results, path = _committed(tmp_path, make_record)
     before = path.read_bytes()
     reruns = _rerun(tmp_path, make_record, episode, threads, **fields)

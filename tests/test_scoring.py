@@ -569,7 +569,10 @@ def test_leaderboard_of_v2_records_shows_collisions_version_and_date():
 def test_records_date_gives_the_range_of_a_rows_dates():
     from evl_bench.scoring.leaderboard import records_date
 
-    assert records_date([{"created": "2026-12-18T10:00:00Z"}, {"created": "2026-12-18T11:00:00Z"}]) == "2026-12-18"
+    assert (
+        records_date([{"created": "2026-12-18T10:00:00Z"}, {"created": "2026-12-18T11:00:00Z"}])
+        == "2026-12-18"
+    )
     mixed = [{"created": "2026-12-18T10:00:00Z"}, {"created": "2026-12-14T09:00:00Z"}, {}]
     assert records_date(mixed) == "2026-12-14 – 2026-12-18"
     assert records_date([{}]) == "–"

@@ -348,7 +348,9 @@ def find_results_files(root: str | os.PathLike) -> list[Path]:
     root = Path(root)
     if not root.is_dir():
         raise RecordError(f"{root}: no such results directory")
-    found = (p for p in root.rglob("*.jsonl") if p.is_file() and p.relative_to(root).parts[0] not in NOT_RESULTS)
+    found = (
+        p for p in root.rglob("*.jsonl") if p.is_file() and p.relative_to(root).parts[0] not in NOT_RESULTS
+    )
     return sorted(found, key=lambda p: p.relative_to(root).as_posix())
 
 
