@@ -13,12 +13,17 @@ same bytes. Two kinds of rows, in two parts (docs/leaderboard.md has the threat 
 One section per (task, split); within it the agents that use the floor plan (full spatial
 knowledge, like the paper's space filler) are ranked apart from the comparable ones, and agents
 whose records miss episodes of the split are listed apart, unranked, as incomplete.
+
+The document is built once as a list of blocks (:func:`leaderboard_blocks`: headings, paragraphs,
+tables of strings with the agent of each row) and written as markdown here; ``evl-bench report``
+writes the same blocks as HTML, so that the two never disagree.
 """
 
 from __future__ import annotations
 
 import os
 from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -105,6 +110,56 @@ def markdown_table(df: pd.DataFrame) -> str:
     return "\n".join("| " + " | ".join(_cell(str(c)) for c in row) + " |" for row in rows) + "\n"
 
 
+@dataclass(frozen=True)
+class Heading:
+    """A heading at ``level`` (1: the title); ``section`` is the (task, split) it opens, if any."""
+
+    level: int
+    text: str
+    section: tuple[str, str] | None = None
+
+
+@dataclass(frozen=True)
+class Paragraph:
+    """A paragraph of plain text whose only markup is `code` spans."""
+
+    text: str
+
+
+@dataclass(frozen=True)
+class Comment:
+    """A note for whoever opens the file (markdown: an HTML comment)."""
+
+    text: str
+
+
+@dataclass(frozen=True)
+class Table:
+    """A table of strings as printed; ``agents``: the agent each row is of (in row order)."""
+
+    frame: pd.DataFrame
+    agents: tuple[str, ...]
+
+
+Block = Heading | Paragraph | Comment | Table
+
+
+def block_markdown(block: Block) -> str:
+    """One block as markdown (ending in a newline; blocks are joined by a blank line)."""
+    if isinstance(block, Heading):
+        return f"{'#' * block.level} {block.text}\n"
+    if isinstance(block, Paragraph):
+        return block.text + "\n"
+    if isinstance(block, Comment):
+        return f"<!-- {block.text} -->\n"
+    return markdown_table(block.frame)
+
+
+def blocks_markdown(blocks: Iterable[Block]) -> str:
+    """The markdown document of ``blocks``."""
+    return "\n".join(block_markdown(b) for b in blocks)
+
+
 def _split_size_note(n: int | None) -> str:
     """' The split has N episodes ...' where its size is known (agents with fewer are listed apart)."""
     if n is None:
@@ -157,6 +212,17 @@ def section_markdown(
 ) -> str:
     """The markdown section of one (task, split), its title at heading ``level``; ``verified`` holds the
     (task, split, agent) whose records a recorded replay verified."""
+    return blocks_markdown(section_blocks(records, n_boot, seed, verified, level))
+
+
+def section_blocks(
+    records: list[dict[str, Any]],
+    n_boot: int = stats.N_BOOT,
+    seed: int = stats.SEED,
+    verified: frozenset[tuple[str, str, str]] = frozenset(),
+    level: int = 2,
+) -> list[Block]:
+    """The blocks of one (task, split)'s section (see :func:`section_markdown`)."""
     r0 = records[0]
     n = checks.episode_count(r0["task_id"], r0["task_hash"], r0["split"])
     agents = by_agent(records)
@@ -187,15 +253,16 @@ def section_markdown(
     ]
     uses_map = df["privileged"].map(lambda p: bool(MAP_KEYS & set(p)))
     done = df["Method"].map(lambda m: complete[m].complete)
-    h = "#" * level
-    out = [
-        f"{h} {a['task_id']} · {a['split']}\n",
-        f"Protocol: {PROTOCOL_TITLES[a['protocol']]}. Task hash `{a['task_hash']}`. "
-        f"{a['n_houses']} houses. "
-        f"{auc_col}: mean mIoU over the first {a['auc_n']} annotations (area under the "
-        "mIoU-vs-annotations curve divided by its width; an episode's curve is held at its last value). "
-        "mIoU is over the classes present in the reference views' ground truth; mIoU@10 over the 10 "
-        "largest of them (the paper's reward mIoU)." + _split_size_note(n) + "\n",
+    out: list[Block] = [
+        Heading(level, f"{a['task_id']} · {a['split']}", (a["task_id"], a["split"])),
+        Paragraph(
+            f"Protocol: {PROTOCOL_TITLES[a['protocol']]}. Task hash `{a['task_hash']}`. "
+            f"{a['n_houses']} houses. "
+            f"{auc_col}: mean mIoU over the first {a['auc_n']} annotations (area under the "
+            "mIoU-vs-annotations curve divided by its width; an episode's curve is held at its last value). "
+            "mIoU is over the classes present in the reference views' ground truth; mIoU@10 over the 10 "
+            "largest of them (the paper's reward mIoU)." + _split_size_note(n)
+        ),
     ]
     groups = (("Comparable agents (no floor plan)", ~uses_map & done),
               ("Agents with the floor plan (full spatial knowledge: an upper bound, not comparable)", uses_map & done))  # fmt: skip
@@ -206,12 +273,13 @@ def section_markdown(
             order = rank_order([ranks[m] for m in members])
             part = shown[mask.to_numpy()].iloc[order].reset_index(drop=True)
             part.insert(0, "Rank", stats.rank_labels([ranks[members[i]] for i in order]))
-            out += [f"{h}# {title}\n", markdown_table(part)]
+            out += [Heading(level + 1, title), Table(part, tuple(members[i] for i in order))]
     if not done.all():
         part = shown[(~done).to_numpy()].reset_index(drop=True)
         part.insert(0, "Status", [complete[m].label() for m in df["Method"][~done]])
-        out += [f"{h}# Incomplete (not ranked: episodes of the split are missing)\n", markdown_table(part)]
-    return "\n".join(out)
+        out += [Heading(level + 1, "Incomplete (not ranked: episodes of the split are missing)"),
+                Table(part, tuple(df["Method"][~done]))]  # fmt: skip
+    return out
 
 
 def render_leaderboard(
@@ -225,11 +293,23 @@ def render_leaderboard(
     """The whole leaderboard markdown: a pure function of its arguments and of the task and round files.
 
     ``verified``: the (task, split, agent) rows that a recorded replay verified (``verified_rows``)."""
+    return blocks_markdown(leaderboard_blocks(records, bundles, command, n_boot, seed, verified))
+
+
+def leaderboard_blocks(
+    records: Iterable[dict[str, Any]],
+    bundles: Sequence[Bundle] = (),
+    command: str = DEFAULT_COMMAND,
+    n_boot: int = stats.N_BOOT,
+    seed: int = stats.SEED,
+    verified: frozenset[tuple[str, str, str]] = frozenset(),
+) -> list[Block]:
+    """The leaderboard's blocks (see :func:`render_leaderboard`)."""
     parts = partition(records)
-    head = [
-        "# evl-bench leaderboard\n",
-        f"<!-- Generated by `{command}` from the result files; do not edit by hand. -->\n",
-        f"Generated by `{command}` from the result files only (see docs/leaderboard.md for how to "
+    head: list[Block] = [
+        Heading(1, "evl-bench leaderboard"),
+        Comment(f"Generated by `{command}` from the result files; do not edit by hand."),
+        Paragraph(f"Generated by `{command}` from the result files only (see docs/leaderboard.md for how to "
         "read it). Each metric is the mean over the episodes that finished, with its 95 % "
         "bootstrap interval in brackets, which resamples houses, not episodes: a cluster bootstrap over the "
         "section's houses (each draws as many houses as there are, with replacement, each with all its "
@@ -247,36 +327,39 @@ def render_leaderboard(
         "mean. Isolation: how the agent ran (sandbox: bubblewrap with limits; process: a plain child "
         "process, as every run before the sandbox). "
         "Privileged: the information beyond the agent's own observations that it used (pose, depth, "
-        "floor plan); agents using the floor plan are ranked apart, as the paper separates the space filler.\n",
-        "## Official results (challenge rounds)\n",
-        "Host-run on a round's hidden houses, in the sandbox, every record tagged with the round's secret "
-        "and checked against it after the round's reveal (docs/leaderboard.md, threat model).\n",
-    ]
+        "floor plan); agents using the floor plan are ranked apart, as the paper separates the space filler."),
+        Heading(2, "Official results (challenge rounds)"),
+        Paragraph("Host-run on a round's hidden houses, in the sandbox, every record tagged with the round's secret "
+                  "and checked against it after the round's reveal (docs/leaderboard.md, threat model)."),
+    ]  # fmt: skip
     official = sections(parts.official)
     if not official:
-        head.append("No official results yet: no revealed challenge round has sandboxed, tagged records.\n")
-    head += [note + "\n" for note in parts.notes]
-    head += [section_markdown(recs, n_boot, seed, level=3) for recs in official.values()]
+        head.append(
+            Paragraph("No official results yet: no revealed challenge round has sandboxed, tagged records.")
+        )
+    head += [Paragraph(note) for note in parts.notes]
+    for recs in official.values():
+        head += section_blocks(recs, n_boot, seed, level=3)
     head += [
-        "## Self-reported results (public splits)\n",
-        "Run by whoever submitted them, on public episodes: the records passed the consistency checks "
-        "(docs/leaderboard.md), which catch inconsistent records, not consistent fabrications. A method "
-        "marked (verified by replay) had every record replayed exactly by `evl-bench verify --write`.\n",
-    ]
+        Heading(2, "Self-reported results (public splits)"),
+        Paragraph("Run by whoever submitted them, on public episodes: the records passed the consistency checks "
+                  "(docs/leaderboard.md), which catch inconsistent records, not consistent fabrications. A method "
+                  "marked (verified by replay) had every record replayed exactly by `evl-bench verify --write`."),
+    ]  # fmt: skip
     by_section = sections(parts.self_reported)
     if not by_section:
-        head.append("No results yet.\n")
-    body = [section_markdown(recs, n_boot, seed, verified, level=3) for recs in by_section.values()]
-    tail = []
+        head.append(Paragraph("No results yet."))
+    for recs in by_section.values():
+        head += section_blocks(recs, n_boot, seed, verified, level=3)
     if bundles:
-        tail = ["## Verified submitted bundles\n",
-                markdown_table(pd.DataFrame({
-                    "Agent": [b.agent for b in bundles],
-                    "Manifest sha256": [f"`{b.digest[:16]}`" for b in bundles],
-                    "Results files": [str(len(b.manifest["files"])) for b in bundles],
-                    "Episodes": [str(len(b.records)) for b in bundles],
-                }))]  # fmt: skip
-    return "\n".join(head + body + tail)
+        head += [Heading(2, "Verified submitted bundles"),
+                 Table(pd.DataFrame({
+                     "Agent": [b.agent for b in bundles],
+                     "Manifest sha256": [f"`{b.digest[:16]}`" for b in bundles],
+                     "Results files": [str(len(b.manifest["files"])) for b in bundles],
+                     "Episodes": [str(len(b.records)) for b in bundles],
+                 }), tuple(b.agent for b in bundles))]  # fmt: skip
+    return head
 
 
 def write_leaderboard(
