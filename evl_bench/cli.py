@@ -13,7 +13,8 @@ COMMAND_MODULES = (
     "evl_bench.challenge.commands",  # challenge, submit
     "evl_bench.runner.commands",  # run, evaluate, agents
     "evl_bench.scoring.commands",  # leaderboard, score, bundle, verify
-    "evl_bench.results.commands",  # export
+    "evl_bench.results.commands",  # export, trajectory
+    "evl_bench.report.commands",  # report
     "evl_bench.rl.commands",  # train-rl, pretrain-backbone
     "evl_bench.quickstart",  # quick (the README main job)
 )

@@ -34,11 +34,13 @@ if [ "${EVL_SKIP_APT:-0}" != 1 ] && command -v apt-get >/dev/null 2>&1; then
     fi
   fi
   # OpenCV and SAPIEN need a few shared libraries that slim images lack;
-  # bubblewrap is the agent sandbox of `evl-bench run` (evl_bench/agents/sandbox.py).
-  for p in libgl1 libglib2.0-0 libegl1 bubblewrap; do
+  # bubblewrap is the agent sandbox of `evl-bench run` (evl_bench/agents/sandbox.py);
+  # chromium and chromium-driver run the report's browser tests (tests/test_report_browser.py).
+  for p in libgl1 libglib2.0-0 libegl1 bubblewrap chromium chromium-driver; do
     dpkg-query -W "$p" >/dev/null 2>&1 || MISSING="${MISSING:-} $p"
   done
   if [ -n "${MISSING:-}" ]; then
+    $SUDO apt-get update -qq  # a fresh image's package lists may be empty
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq $MISSING >/dev/null
   fi
 fi

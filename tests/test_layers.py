@@ -8,7 +8,8 @@ PACKAGE = Path(__file__).resolve().parents[1] / "evl_bench"
 #: Left to right; a package may import from any package of a lower rank (and from its own).
 RANK = {
     "taxonomy": 0, "loader": 0, "actions": 0, "world": 1, "perception": 2, "env": 3, "agents": 4,
-    "challenge": 5, "runner": 6, "scoring": 7, "results": 8, "rl": 8, "test": 8, "quickstart": 9, "cli": 10,
+    "challenge": 5, "runner": 6, "scoring": 7, "results": 8, "rl": 8, "test": 8, "report": 9, "quickstart": 9,
+    "cli": 10,
 }  # fmt: skip
 
 

@@ -1,0 +1,56 @@
+"""``evl-bench report``: the results as a static site that opens from the file system (docs/report.md)."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+
+SUMMARIES = {
+    "report": "write the results as a static HTML site (leaderboard, task splits, agents, episodes, houses)"
+}
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from evl_bench.env.tasks import registry_task_hash
+    from evl_bench.report.site import ReportError, build_site
+    from evl_bench.runner.records import RecordError
+    from evl_bench.scoring.leaderboard import load_results
+    from evl_bench.scoring.verified import verified_rows
+
+    if args.n_boot < 1:
+        print("error: --n-boot must be at least 1", file=sys.stderr)
+        return 2
+    command = shlex.join(["evl-bench", "leaderboard", "--results", args.results, *[
+        x for b in args.bundle for x in ("--bundle", b)]])  # fmt: skip
+    try:
+        records, bundles = load_results(args.results, args.bundle, registry_task_hash)
+        built = build_site(
+            records, args.out, bundles=bundles, verified=verified_rows(args.results, records),
+            command=command, render=not args.no_render, n_boot=args.n_boot,
+            log=lambda msg: print(msg, file=sys.stderr, flush=True),
+        )  # fmt: skip
+    except (RecordError, ReportError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(
+        f"wrote {built.out}/index.html: {built.pages} pages, {built.bytes / 1e6:.1f} MB; images drawn "
+        f"{built.images_drawn}, cached {built.images_reused}, removed {built.images_pruned}; {built.seconds:.0f} s"
+    )
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``report`` to an ``argparse`` subparsers object."""
+    p = subparsers.add_parser("report", help=SUMMARIES["report"], description=SUMMARIES["report"] + (
+        ", from the result files only; it opens from the file system (no server, nothing fetched). "
+        "Trajectory maps and house views need the render device (--no-render leaves them out); every "
+        "image is cached by content in OUT/img, so a rebuild draws only what changed."))  # fmt: skip
+    p.add_argument("--results", default="results", help="results directory (default: results)")
+    p.add_argument("--bundle", action="append", default=[], metavar="PATH",
+                   help="a submitted result bundle (directory or .tar.gz) to verify and include; repeatable")  # fmt: skip
+    p.add_argument("--out", default="report", help="output folder (default: %(default)s)")
+    p.add_argument("--no-render", action="store_true",
+                   help="leave out the pictures that need the render device (trajectory maps, house views)")  # fmt: skip
+    p.add_argument("--n-boot", type=int, default=2000, help="bootstrap resamples (default: %(default)s)")
+    p.set_defaults(func=cmd_report)
