@@ -13,7 +13,7 @@ import pytest
 from report_site import HOSTILE, V1_AGENT, broken_links, links_of, site_records, table_rows
 
 from evl_bench.cli import main
-from evl_bench.report.html import _ticks, curve_svg, esc, inline, slug
+from evl_bench.report.html import _ticks, curve_svg, esc, inline, slug, table
 from evl_bench.report.site import agent_page, build_site, episode_page
 from evl_bench.results import load
 
@@ -29,9 +29,12 @@ def test_slugs_keep_plain_names_and_make_any_other_safe_and_unique():
     assert slug("a/b") != slug("a:b") and slug("a b") != slug("a_b")
 
 
-def test_escaping_and_code_spans():
+def test_escaping_code_spans_and_cells():
     assert esc('<a href="x">') == "&lt;a href=&quot;x&quot;&gt;"
     assert inline("hash `<b>` and `x`") == "hash <code>&lt;b&gt;</code> and <code>x</code>"
+    html = table(["Rank", "mIoU", "Version"], [["2=", "0.328 [0.261, 0.397]", "0.1.0 (d28a4)"]])
+    assert '<td class="num">2=</td>' in html and "<td>0.1.0 (d28a4)</td>" in html
+    assert '<td class="num">0.328<br><span class="ci">[0.261, 0.397]</span></td>' in html
 
 
 def test_curve_ticks_are_round_integers():
@@ -47,7 +50,7 @@ def test_the_curve_is_a_step_function_held_to_the_last_step():
     ]
     svg = curve_svg(pts, width=144, height=144)  # plot area 10..54 x 10..110 (see the margins)
     miou = re.search(r'<polyline points="([^"]+)" fill="none" stroke="#0b5cad"', svg).group(1)
-    assert miou == "44.0,110.0 54.0,110.0 54.0,10.0 54.0,10.0"  # 0 until step 10, then 1
+    assert miou == "44.0,110.0 53.6,110.0 53.6,10.0 54.0,10.0"  # 0 until step 10, then 1 (held a little)
     assert "final 1.000" in svg and svg.count('stroke="#d97706"') == 2  # one annotation tick + the legend's
     assert "no measurement" in curve_svg([])
 

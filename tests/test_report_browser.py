@@ -22,7 +22,9 @@ from report_site import HOSTILE, V1_AGENT, site_records
 from evl_bench.report.site import agent_page, build_site, episode_page
 
 TINY = "evl/TinyFixedSteps-v0"
-INSTALL = "install it with scripts/setup.sh (apt-get install chromium chromium-driver; pip install -e '.[dev]')"
+INSTALL = (
+    "install it with scripts/setup.sh (apt-get install chromium chromium-driver; pip install -e '.[dev]')"
+)
 
 
 def _browser_paths() -> tuple[str, str]:
@@ -31,7 +33,9 @@ def _browser_paths() -> tuple[str, str]:
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     driver = shutil.which("chromedriver")
     if chromium is None or driver is None:
-        pytest.fail(f"the report's browser tests need chromium and chromedriver: {INSTALL}, or set EVL_SKIP_BROWSER=1")
+        pytest.fail(
+            f"the report's browser tests need chromium and chromedriver: {INSTALL}, or set EVL_SKIP_BROWSER=1"
+        )
     return chromium, driver
 
 
@@ -45,7 +49,13 @@ def browser() -> Iterator[Any]:
         pytest.fail(f"the report's browser tests need selenium: {INSTALL}")
     options = webdriver.ChromeOptions()
     options.binary_location = chromium
-    for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--window-size=1300,900"):
+    for arg in (
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-dev-shm-usage",
+        "--window-size=1300,900",
+    ):
         options.add_argument(arg)
     options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
     drv = webdriver.Chrome(service=Service(driver), options=options)
@@ -82,6 +92,7 @@ def _images(browser: Any) -> list[tuple[str, int]]:
 
 
 def _shot(browser: Any, shots: Path, name: str) -> Path:
+    browser.execute_script("window.scrollTo(0, 0)")
     height = browser.execute_script("return document.documentElement.scrollHeight")
     browser.set_window_size(1300, min(max(height, 600), 4000))
     path = shots / f"{name}.png"
@@ -94,7 +105,10 @@ def _shot(browser: Any, shots: Path, name: str) -> Path:
 def _column(browser: Any, table: Any, name: str) -> list[str]:
     heads = [th.text.strip() for th in table.find_elements("css selector", "thead th")]
     j = heads.index(name)
-    return [tr.find_elements("css selector", "td")[j].text for tr in table.find_elements("css selector", "tbody tr")]
+    return [
+        tr.find_elements("css selector", "td")[j].text
+        for tr in table.find_elements("css selector", "tbody tr")
+    ]
 
 
 def test_the_index_shows_the_leaderboard_of_the_records_and_sorts_it(browser, site, shots):
@@ -108,7 +122,7 @@ def test_the_index_shows_the_leaderboard_of_the_records_and_sorts_it(browser, si
     miou = dict(zip(methods, _column(browser, board, "mIoU"), strict=True))
     for agent in ("bounce", V1_AGENT):
         mean = statistics.mean(d["metrics"]["miou"] for d in records if d["agent"] == agent)
-        assert miou[agent].startswith(f"{mean:.3f} [")
+        assert miou[agent].split()[0] == f"{mean:.3f}" and miou[agent].split()[1].startswith("[")
     assert [c.split(" / ")[0] for c in _column(browser, board, "Episodes (ok / errors)")] == ["2"] * 3
     header = next(th for th in board.find_elements("css selector", "thead th") if th.text.strip() == "mIoU")
     header.click()

@@ -28,12 +28,13 @@ a { color: #0b5cad; }
 .wide { overflow-x: auto; }
 table { border-collapse: collapse; font-size: 12.5px; margin: 4px 0 12px; }
 th, td { border: 1px solid #d0d7de; padding: 3px 7px; text-align: left; vertical-align: top; }
-th { background: #f3f4f6; white-space: nowrap; }
+th { background: #f3f4f6; min-width: 3em; }
 table.sortable th { cursor: pointer; user-select: none; }
 table.sortable th::after { content: " \\2195"; color: #8c959f; }
 table.sortable th[data-dir="asc"]::after { content: " \\2191"; color: #1b1f24; }
 table.sortable th[data-dir="desc"]::after { content: " \\2193"; color: #1b1f24; }
 tbody tr:nth-child(even) { background: #f9fafb; }
+.ci { color: #57606a; font-size: 11px; }
 td.num { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
 table.facts th { text-align: right; background: none; border: none; color: #57606a; font-weight: normal; }
 table.facts td { border: none; }
@@ -107,8 +108,21 @@ def page(title: str, body: str, root: str, trail: Sequence[tuple[str | None, str
     )
 
 
+_NUMBER = re.compile(r"-?\d+(\.\d+)?=?")  # 0.328, 12, 2= (a tied rank)
+_INTERVAL = re.compile(r"(-?\d+(?:\.\d+)?) (\[[^\]]*\])")  # "0.328 [0.261, 0.397]"
+
+
 def _numeric(cell: str) -> bool:
-    return bool(re.match(r"-?\d", cell))
+    """Whether a cell reads as a number (right-aligned): its first word is one (``12 / 0`` too)."""
+    return bool(_NUMBER.fullmatch(cell.split(" ", 1)[0]))
+
+
+def _cell(text: str) -> str:
+    """A cell's HTML: an estimate with its interval on two lines (the interval smaller)."""
+    m = _INTERVAL.fullmatch(text)
+    if m:
+        return f'{esc(m.group(1))}<br><span class="ci">{esc(m.group(2))}</span>'
+    return inline(text)
 
 
 def table(
@@ -125,7 +139,7 @@ def table(
         for j, v in enumerate(row):
             text = "" if v is None else str(v)
             href = links(i, j) if links else None
-            content = link(href, text) if href else inline(text)
+            content = link(href, text) if href else _cell(text)
             cells.append(f'<td class="num">{content}</td>' if _numeric(text) else f"<td>{content}</td>")
         body.append("<tr>" + "".join(cells) + "</tr>")
     cls = ' class="sortable"' if sortable else ""
@@ -191,9 +205,10 @@ def curve_svg(points: Sequence[dict[str, Any]], width: int = 620, height: int = 
     left, right, top, bottom = 44, 90, 10, 34
     w, h = width - left - right, height - top - bottom
     x_max = max(1, max(p["step"] for p in pts))
+    x_end = x_max * 1.04  # room to see the last step's value held
 
     def x(s: float) -> float:
-        return left + w * s / x_max
+        return left + w * s / x_end
 
     def y(v: float) -> float:
         return top + h * (1 - v)
@@ -204,7 +219,7 @@ def curve_svg(points: Sequence[dict[str, Any]], width: int = 620, height: int = 
             if k:
                 xy.append((x(p["step"]), y(pts[k - 1][key])))
             xy.append((x(p["step"]), y(p[key])))
-        xy.append((x(x_max), y(pts[-1][key])))
+        xy.append((x(x_end), y(pts[-1][key])))
         return " ".join(f"{a:.1f},{b:.1f}" for a, b in xy)
 
     out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" role="img" '

@@ -20,6 +20,7 @@ import shutil
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -176,7 +177,7 @@ class Site:
         for k, d in enumerate(todo):
             try:
                 self.trajectories[_ek(d)] = self.cache.get(
-                    "trajectory", d, lambda p, d=d: images.draw_trajectory_map(d, p)
+                    "trajectory", d, partial(images.draw_trajectory_map, d)
                 )
             except RecordError as e:  # e.g. a task version this evl-bench cannot draw the references of
                 self.trajectory_notes[_ek(d)] = f"no trajectory map: {e}"
@@ -289,9 +290,18 @@ class Site:
 
     def agent(self, agent: str, recs: list[dict[str, Any]]) -> str:
         parts = [f"<h1>{esc(agent)}</h1>"]
-        for (t, s), srecs in sections(recs).items():
+        by_section = sections(recs)
+        summary = []
+        for (t, s), srecs in by_section.items():
+            miou = [self.rows[_ek(d)]["miou"] for d in srecs if d["status"] in SCORED]
+            summary.append([f"{t} · {s}", len(srecs), _num(float(sum(miou) / len(miou)) if miou else None),
+                            agent_version(srecs)])  # fmt: skip
+        anchors = [f"#{slug(f'{t}__{s}')}" for t, s in by_section]
+        parts.append(table(["Task · split", "Episodes", "mIoU (mean)", "Agent version (code)"], summary,
+                           lambda i, j: anchors[i] if j == 0 else None))  # fmt: skip
+        for (t, s), srecs in by_section.items():
             rows = [self.rows[_ek(d)] for d in srecs]
-            parts.append(f"<h2>{link(f'../{task_page(t, s)}', f'{t} · {s}')}</h2>")
+            parts.append(f'<h2 id="{slug(f"{t}__{s}")}">{link(f"../{task_page(t, s)}", f"{t} · {s}")}</h2>')
             refs = sorted({str(d.get("agent_ref")) for d in srecs if d.get("agent_ref")})
             parts.append(facts([
                 ("Agent version (code)", esc(agent_version(srecs))),
@@ -302,9 +312,13 @@ class Site:
                                 f"{', '.join(sorted({str(d.get('schema_version', 1)) for d in srecs}))}, "
                                 f"newest {records_date(srecs)}")),
             ]))  # fmt: skip
-            name = self.cache.get("agent-curves", [srecs, self.n_boot],
-                                  lambda p, r=srecs: images.draw_agent_curves(r, self.n_boot, p))  # fmt: skip
+            draw = partial(images.draw_agent_curves, srecs, self.n_boot)
+            name = self.cache.get("agent-curves", [srecs, self.n_boot], draw)
             parts.append(_img(name, f"{agent} on {t} {s}: mIoU against steps and annotations"))
+            parts.append(
+                f'<p class="note">mIoU against steps and against annotations: the mean over its '
+                f"{len(srecs)} episodes with a 95 % bootstrap band (as the task split's figures).</p>"
+            )
             auc = f"AUC@{auc_horizon(protocol_of(t, srecs[0].get('protocol')))}"
             cols = ["Episode", "House", "Start", "Status", "mIoU", "Acc", "mIoU@10", auc, "#Annotate", "#Collect",
                     "#Collisions", "Steps", "Wall time (s)"]  # fmt: skip
@@ -468,6 +482,6 @@ def build_site(
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(text, encoding="utf-8")
     pruned = site.cache.prune()
-    size = sum(p.stat().st_size for p in out.rglob("*") if p.is_file())
-    return BuildStats(out, len(pages), site.cache.drawn, site.cache.reused, pruned, size,
+    n_bytes = sum(f.stat().st_size for f in out.rglob("*") if f.is_file())
+    return BuildStats(out, len(pages), site.cache.drawn, site.cache.reused, pruned, n_bytes,
                       time.perf_counter() - t0)  # fmt: skip
