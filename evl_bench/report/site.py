@@ -166,7 +166,8 @@ class Site:
     # -- pictures --
 
     def draw_rendered(self) -> None:
-        """Trajectory maps of every record that holds a path, house by house (its scene built once)."""
+        """Trajectory maps of every record that holds a path, in house order (one renderer for all; the
+        navigation grid of a house is cached by ``world``, its scene is loaded again for each map)."""
         todo = [d for d in self.records if has_path(d) and d["status"] in SCORED]
         todo.sort(key=lambda d: (d["house_seed"], d["task_id"], d["split"], d["agent"], d["episode"]))
         if not self.render:
