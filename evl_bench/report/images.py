@@ -1,13 +1,12 @@
 """The report's pictures, drawn by the packages that own them and kept in a content-keyed cache.
 
 An image's file name is its kind and 16 hex digits of the sha256 of what decides it: its inputs
-(records, house seed and size), its drawing parameters, and the source of the modules that draw it
-(``fingerprint``). A rebuild draws only the images whose name is new; images no page names any more
-are removed at the end of a build (:meth:`ImageCache.prune`).
+(records, house seed and size), its drawing parameters, and the source of the modules that draw
+that kind (``fingerprint``). A rebuild draws only the images whose name is new; images no page
+names any more are removed at the end of a build (:meth:`ImageCache.prune`).
 
-SAPIEN renders the trajectory maps' thumbnails and the houses' views (the render device; one renderer
-per process, each house built once, then cached by ``world``); the figures and floor plans are
-matplotlib only.
+SAPIEN renders the trajectory maps' thumbnails and the houses' views (the render device; one
+renderer per process); the figures and floor plans are matplotlib only.
 """
 
 from __future__ import annotations
@@ -20,27 +19,31 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-#: The modules whose source decides how an image looks: a change to one draws its images again.
-DRAWING_MODULES = (
-    "evl_bench.scoring.curves",
-    "evl_bench.results.trajectory",
-    "evl_bench.world.draw",
-    "evl_bench.report.images",
-)
+#: Per kind of image, the modules whose source decides how it looks (with this one): a change to one
+#: draws the images of that kind again, and only those.
+_CURVES = ("evl_bench.scoring.curves", "evl_bench.scoring.palette", "evl_bench.scoring.stats")
+DRAWING_MODULES = {
+    "trajectory": ("evl_bench.results.trajectory", "evl_bench.world.draw"),
+    "figures": _CURVES,
+    "agent-curves": _CURVES,
+    "plan": ("evl_bench.world.draw",),
+    "house": ("evl_bench.world.draw",),
+}
 IMG_DIR = "img"
 VIEW_SIZE = 128  # house views, pixels
 N_VIEWS = 3
 THUMB = 72  # trajectory maps' thumbnails, pixels
 
 
-def fingerprint() -> str:
-    """sha256 over the source of :data:`DRAWING_MODULES` and the world's version."""
+def fingerprint(kind: str) -> str:
+    """sha256 over the source of the modules that draw ``kind`` (:data:`DRAWING_MODULES`, and this
+    module) and the world's version."""
     import importlib
 
     from evl_bench.world.version import WORLD_VERSION
 
     h = hashlib.sha256(str(WORLD_VERSION).encode())
-    for name in DRAWING_MODULES:
+    for name in (*DRAWING_MODULES[kind], __name__):
         h.update(Path(importlib.import_module(name).__file__ or "").read_bytes())
     return h.hexdigest()
 
@@ -54,10 +57,10 @@ def content_key(*parts: Any) -> str:
 class ImageCache:
     """Images under ``<out>/img``, named ``<kind>-<key>.png``."""
 
-    def __init__(self, out: Path, code: str) -> None:
+    def __init__(self, out: Path) -> None:
         self.dir = out / IMG_DIR
         self.dir.mkdir(parents=True, exist_ok=True)
-        self.code = code
+        self.code = {kind: fingerprint(kind) for kind in DRAWING_MODULES}
         self.used: set[str] = set()
         self.drawn = 0
         self.reused = 0
@@ -65,7 +68,7 @@ class ImageCache:
     def get(self, kind: str, inputs: Any, draw: Callable[[Path], None]) -> str:
         """The file name (under ``img/``) of the image of ``kind`` and ``inputs``; ``draw(path)`` writes
         it when the cache has none."""
-        name = f"{kind}-{content_key(kind, inputs, self.code)}.png"
+        name = f"{kind}-{content_key(kind, inputs, self.code[kind])}.png"
         self.used.add(name)
         path = self.dir / name
         if path.is_file():
@@ -80,7 +83,7 @@ class ImageCache:
     def get_many(self, kind: str, inputs: Any, draw: Callable[[Path], list[Path]]) -> list[str]:
         """Like :meth:`get` for a drawing that writes several images into a folder (``draw(folder)``
         returns their paths); a manifest ``<kind>-<key>.json`` lists them."""
-        stem = f"{kind}-{content_key(kind, inputs, self.code)}"
+        stem = f"{kind}-{content_key(kind, inputs, self.code[kind])}"
         manifest = self.dir / f"{stem}.json"
         names = json.loads(manifest.read_text()) if manifest.is_file() else None
         if names is not None and all((self.dir / n).is_file() for n in names):
@@ -121,25 +124,15 @@ def _save(fig: Any, path: Path, dpi: int = 90) -> None:
     plt.close(fig)
 
 
-def section_figures(records: list[dict[str, Any]], n_boot: int) -> Callable[[Path], list[Path]]:
-    """A ``draw`` of the leaderboard's curve figures of one (task, split): ``scoring.curves.write_curves``."""
+def curve_figures(records: list[dict[str, Any]], n_boot: int) -> Callable[[Path], list[Path]]:
+    """A ``draw`` of the leaderboard's curve figures (``scoring.curves.write_curves``: mIoU and accuracy
+    against steps and against annotations) of ``records``: a task split's, or one agent's in it."""
     from evl_bench.scoring.curves import write_curves
 
     def draw(folder: Path) -> list[Path]:
         return write_curves(records, folder, n_boot=n_boot)
 
     return draw
-
-
-def draw_agent_curves(records: list[dict[str, Any]], n_boot: int, path: Path) -> None:
-    """One agent's mIoU against steps and against annotations in one task and split
-    (``scoring.curves.draw_curves``: the mean over its episodes with the 95 % bootstrap band)."""
-    from evl_bench.scoring.curves import draw_curves
-
-    fig, axes = _figure(10, 3.4, 2)
-    for ax, x in zip(axes, ("step", "n_ann"), strict=True):
-        draw_curves(ax, records, x, "miou", n_boot=n_boot)
-    _save(fig, path)
 
 
 def draw_plan(spec: Any, path: Path) -> None:

@@ -271,7 +271,7 @@ class Site:
             ]  # fmt: skip
         else:
             items.append(("Task version", "not the registered one (this evl-bench cannot describe it)"))
-        names = self.cache.get_many("figures", [recs, self.n_boot], images.section_figures(recs, self.n_boot))
+        names = self.cache.get_many("figures", [recs, self.n_boot], images.curve_figures(recs, self.n_boot))
         figs = "\n".join(_img(name, f"{t} {s}: curves") for name in names)
         agents = "".join(
             link(f"../{agent_page(a)}", f"{a} ({len(v)})") + " " for a, v in by_agent(recs).items()
@@ -313,13 +313,9 @@ class Site:
                                 f"{', '.join(sorted({str(d.get('schema_version', 1)) for d in srecs}))}, "
                                 f"newest {records_date(srecs)}")),
             ]))  # fmt: skip
-            draw = partial(images.draw_agent_curves, srecs, self.n_boot)
-            name = self.cache.get("agent-curves", [srecs, self.n_boot], draw)
-            parts.append(_img(name, f"{agent} on {t} {s}: mIoU against steps and annotations"))
-            parts.append(
-                f'<p class="note">mIoU against steps and against annotations: the mean over its '
-                f"{len(srecs)} episodes with a 95 % bootstrap band (as the task split's figures).</p>"
-            )
+            draw = images.curve_figures(srecs, self.n_boot)
+            names = self.cache.get_many("agent-curves", [srecs, self.n_boot], draw)
+            parts += [_img(n, f"{agent} on {t} {s}: mIoU and accuracy") for n in names]
             auc = f"AUC@{auc_horizon(protocol_of(t, srecs[0].get('protocol')))}"
             cols = ["Episode", "House", "Start", "Status", "mIoU", "Acc", "mIoU@10", auc, "#Annotate", "#Collect",
                     "#Collisions", "Steps", "Wall time (s)"]  # fmt: skip
@@ -464,7 +460,7 @@ def build_site(
     blocks = leaderboard_blocks(records, bundles, command, n_boot, verified=verified)
     parts = partition(records)
     shown = parts.official + parts.self_reported
-    site = Site(shown, blocks, images.ImageCache(out, images.fingerprint()), render, n_boot, log)
+    site = Site(shown, blocks, images.ImageCache(out), render, n_boot, log)
     site.draw_rendered()
     pages: dict[str, str] = {}
     log(f"pages: {len(site.sections)} task splits, {len(site.houses)} houses, {len(shown)} episodes")
