@@ -39,6 +39,8 @@ td.num { text-align: right; font-variant-numeric: tabular-nums; white-space: now
 table.facts th { text-align: right; background: none; border: none; color: #57606a; font-weight: normal; }
 table.facts td { border: none; }
 img { max-width: 100%; height: auto; border: 1px solid #eaeef2; }
+.figs { display: flex; flex-wrap: wrap; gap: 8px; align-items: flex-start; }
+.figs img { width: calc(50% - 6px); min-width: 420px; }
 .note { color: #57606a; border-left: 3px solid #d0d7de; padding-left: 8px; }
 .chips a { display: inline-block; margin: 0 6px 4px 0; }
 svg text { font: 11px system-ui, "DejaVu Sans", sans-serif; fill: #1b1f24; }

@@ -120,6 +120,12 @@ def _img(name: str | None, alt: str, note: str | None = None) -> str:
     return f'<p><img src="../{images.IMG_DIR}/{esc(name)}" alt="{esc(alt)}"></p>'
 
 
+def _figs(names: Sequence[str], alt: str) -> str:
+    """Figures side by side (against steps, against annotations)."""
+    imgs = "".join(f'<img src="../{images.IMG_DIR}/{esc(n)}" alt="{esc(alt)}">' for n in names)
+    return f'<div class="figs">{imgs}</div>'
+
+
 def _num(v: Any, digits: int = 3) -> str:
     if v is None or pd.isna(v):
         return "–"
@@ -272,7 +278,7 @@ class Site:
         else:
             items.append(("Task version", "not the registered one (this evl-bench cannot describe it)"))
         names = self.cache.get_many("figures", [recs, self.n_boot], images.curve_figures(recs, self.n_boot))
-        figs = "\n".join(_img(name, f"{t} {s}: curves") for name in names)
+        figs = _figs(names, f"{t} {s}: mIoU and accuracy against steps and against annotations")
         agents = "".join(
             link(f"../{agent_page(a)}", f"{a} ({len(v)})") + " " for a, v in by_agent(recs).items()
         )
@@ -315,7 +321,7 @@ class Site:
             ]))  # fmt: skip
             draw = images.curve_figures(srecs, self.n_boot)
             names = self.cache.get_many("agent-curves", [srecs, self.n_boot], draw)
-            parts += [_img(n, f"{agent} on {t} {s}: mIoU and accuracy") for n in names]
+            parts.append(_figs(names, f"{agent} on {t} {s}: mIoU and accuracy"))
             auc = f"AUC@{auc_horizon(protocol_of(t, srecs[0].get('protocol')))}"
             cols = ["Episode", "House", "Start", "Status", "mIoU", "Acc", "mIoU@10", auc, "#Annotate", "#Collect",
                     "#Collisions", "Steps", "Wall time (s)"]  # fmt: skip
