@@ -317,7 +317,7 @@ class Site:
                 ("Isolation", esc(", ".join(sorted({isolation_mode(d) for d in srecs})))),
                 ("Records", esc(f"{len(srecs)} episodes ({sum(d['status'] == 'ok' for d in srecs)} ok), schema "
                                 f"{', '.join(sorted({str(d.get('schema_version', 1)) for d in srecs}))}, "
-                                f"newest {records_date(srecs)}")),
+                                f"dated {records_date(srecs)}")),
             ]))  # fmt: skip
             draw = images.curve_figures(srecs, self.n_boot)
             names = self.cache.get_many("agent-curves", [srecs, self.n_boot], draw)
