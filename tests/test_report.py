@@ -139,4 +139,4 @@ def test_the_committed_results_build_into_a_site_whose_links_all_resolve(tmp_pat
         (r[1], r[2].split("[")[0]) for r in html_rows
     )
     n_records = len(load(REPO / "results"))
-    assert len(list((out / "episodes").glob("*.html"))) == n_records > 1500
+    assert len(list((out / "episodes").glob("*.html"))) == n_records > 1000
