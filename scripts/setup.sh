@@ -1,8 +1,12 @@
 #!/usr/bin/env bash
 # Idempotent set-up of evl-bench on a fresh Debian 12 / 13 machine (or any machine that already
-# has a Vulkan ICD with Mesa >= 24). Creates .venv in the repository root and installs the project.
-#   scripts/setup.sh            # runtime + dev/test dependencies
+# has a Vulkan ICD with Mesa >= 24). Creates .venv in the repository root and installs the project:
+# exactly the hash-checked set in requirements.lock (runtime + every extra), then evl-bench itself.
+#   scripts/setup.sh                  # runtime + dev/test dependencies, from requirements.lock
 #   EVL_SKIP_APT=1 scripts/setup.sh   # skip system packages (e.g. non-root, already installed)
+#   EVL_NO_LOCK=1 scripts/setup.sh    # pyproject.toml's ranges instead (another Python than the lock's)
+#   EVL_TORCH_INDEX=https://download.pytorch.org/whl/cpu scripts/setup.sh
+#                                     # where pip's configuration does not already find the CPU torch
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
@@ -35,9 +39,11 @@ if [ "${EVL_SKIP_APT:-0}" != 1 ] && command -v apt-get >/dev/null 2>&1; then
   fi
   # OpenCV and SAPIEN need a few shared libraries that slim images lack;
   # bubblewrap is the agent sandbox of `evl-bench run` (evl_bench/agents/sandbox.py);
-  # chromium and chromium-driver run the report's browser tests (tests/test_report_browser.py).
-  for p in libgl1 libglib2.0-0 libegl1 bubblewrap chromium chromium-driver; do
-    dpkg-query -W "$p" >/dev/null 2>&1 || MISSING="${MISSING:-} $p"
+  # chromium and chromium-driver run the report's browser tests (tests/test_report_browser.py);
+  # python3-venv makes .venv; scikit-fmm has no Linux wheel: pip builds it with g++ and Python's headers.
+  for p in libgl1 libglib2.0-0 libegl1 bubblewrap chromium chromium-driver ca-certificates python3-venv \
+    g++ python3-dev; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'ok installed' || MISSING="${MISSING:-} $p"
   done
   if [ -n "${MISSING:-}" ]; then
     $SUDO apt-get update -qq  # a fresh image's package lists may be empty
@@ -49,9 +55,25 @@ if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi
 .venv/bin/python -m pip install -q --upgrade pip
-# torch is pinned to the CPU build (an unpinned torch pulls a multi-GB CUDA build).
-.venv/bin/python -m pip install -q "torch==2.13.0"
-.venv/bin/python -m pip install -q -e ".[dev]"
+pip_args=()
+if [ -n "${EVL_TORCH_INDEX:-}" ]; then pip_args+=(--extra-index-url "$EVL_TORCH_INDEX"); fi
+if [ "${EVL_NO_LOCK:-0}" = 1 ]; then
+  # pyproject's ranges: the newest versions that fit (torch from PyPI is a CUDA build: README, "Install").
+  .venv/bin/python -m pip install -q "${pip_args[@]}" -e ".[dev]"
+else
+  locked=$(sed -n 's/^# python: \([0-9.]*\).*/\1/p' requirements.lock)
+  have=$(.venv/bin/python -c 'import sys; print("%d.%d" % sys.version_info[:2])')
+  if [ "$have" != "$locked" ]; then
+    echo "error: requirements.lock is for Python $locked and .venv has $have: run with PYTHON=python$locked (rm -r .venv first), or EVL_NO_LOCK=1 for pyproject's ranges" >&2
+    exit 2
+  fi
+  # The lock pins torch's CPU build (+cpu); without --extra-index-url it comes from what pip is configured with.
+  if ! .venv/bin/python -m pip install -q --require-hashes "${pip_args[@]}" -r requirements.lock; then
+    echo "error: installing requirements.lock failed (above); if it is torch==...+cpu that pip cannot find, set EVL_TORCH_INDEX=https://download.pytorch.org/whl/cpu" >&2
+    exit 1
+  fi
+  .venv/bin/python -m pip install -q --no-deps --no-build-isolation -e .
+fi
 # One OpenCV: older set-ups also had opencv-python-headless, whose cv2 files overlap opencv-python's
 # (removing it deletes them, so opencv-python is reinstalled after).
 if .venv/bin/python -m pip show -q opencv-python-headless >/dev/null 2>&1; then
