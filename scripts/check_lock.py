@@ -1,5 +1,5 @@
-"""Check that requirements.lock agrees with pyproject.toml: every dependency and every extra's requirement
-is locked at a version inside its range, every locked package carries hashes, the lock is for a Python
+"""Check that requirements.lock agrees with pyproject.toml: every dependency, every extra's requirement and
+the build requirements are locked at a version inside its range, every locked package carries hashes, the lock is for a Python
 that requires-python allows, torch is a CPU build and no CUDA package is locked.
 
     python scripts/check_lock.py        # prints each problem; exit 1 when there is one
@@ -51,9 +51,11 @@ def parse_lock(text: str) -> tuple[str | None, list[Locked]]:
 
 
 def requirements(pyproject: dict) -> list[tuple[str, Requirement]]:
-    """(where, requirement) for the dependencies and every optional dependency of pyproject.toml."""
+    """(where, requirement) for the dependencies, every optional dependency and the build requirements of
+    pyproject.toml (scripts/setup.sh installs evl-bench with --no-build-isolation, from the lock's setuptools)."""
     project = pyproject["project"]
     out = [("dependencies", Requirement(r)) for r in project.get("dependencies", [])]
+    out += [("build-system", Requirement(r)) for r in pyproject.get("build-system", {}).get("requires", [])]
     for extra, reqs in project.get("optional-dependencies", {}).items():
         out += [(f"extra {extra!r}", Requirement(r)) for r in reqs]
     return out

@@ -1,9 +1,14 @@
 """A built package carries what a non-editable ``pip install`` needs: the task registry (kept at the repository's
 top level, copied in by setup.py) and the shipped RL policy (package data in pyproject.toml)."""
 
+import json
+import os
 import subprocess
 import sys
+import venv
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -41,3 +46,31 @@ def test_project_files_and_the_changelog_names_each_task_by_its_current_hash():
             (line for line in changelog.splitlines() if f"`{task_id}`" in line and "sha256:" in line), ""
         )
         assert get_task(task_id).spec_hash() in row, f"CHANGELOG.md: give {task_id} its current hash"
+
+
+@pytest.mark.slow  # minutes (the lock's ~1 GB into a new venv, from pip's cache); .ci/run runs it
+def test_the_built_wheel_in_a_fresh_venv_runs_a_tiny_episode(tmp_path):
+    dist = tmp_path / "dist"
+    build = [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation", "-w", str(dist), "."]
+    subprocess.run(build, check=True, cwd=ROOT, capture_output=True)
+    (wheel,) = dist.glob("evl_bench-*.whl")
+    env_dir = tmp_path / "venv"
+    venv.create(env_dir, with_pip=True)
+    py = env_dir / "bin" / "python"
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+
+    def pip(*args: str) -> None:
+        subprocess.run([str(py), "-m", "pip", "-q", *args], check=True, cwd=tmp_path, env=env)
+
+    pip("install", "--require-hashes", "-r", str(ROOT / "requirements.lock"))
+    pip("install", "--no-index", str(wheel))  # its dependencies are all in the lock: nothing more to fetch
+    pip("check")
+    run = [str(env_dir / "bin" / "evl-bench"), "run", "--agent", "rotate", "--task", "evl/TinyFixedSteps-v0"]
+    run += ["--split", "val", "--episodes", "0", "--results", str(tmp_path / "results")]
+    subprocess.run(run, check=True, cwd=tmp_path, env=env, capture_output=True, timeout=600)
+    where = "import evl_bench, baselines; print(evl_bench.__file__, baselines.__file__)"
+    files = subprocess.run([str(py), "-c", where], check=True, cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert all(str(env_dir) in f for f in files.stdout.split()), files.stdout  # the wheel's, not the checkout's
+    (record,) = (tmp_path / "results").rglob("val.jsonl")
+    line = json.loads(record.read_text().splitlines()[0])
+    assert (line["episode"], line["agent"], line["status"], line["error"]) == (0, "rotate", "ok", None)

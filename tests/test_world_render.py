@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import io
+import logging
 import math
 
 import numpy as np
@@ -11,9 +13,33 @@ import pytest
 from evl_bench.taxonomy import CLASS_ID, UNKNOWN
 from evl_bench.world.geometry import CameraConfig, Pose2D
 from evl_bench.world.house import generate_house
-from evl_bench.world.render import MeshBuilder, wall_pieces
+from evl_bench.world import render as render_module
+from evl_bench.world.render import FIRST_FRAME_NOTE, MeshBuilder, announce_first_frame, wall_pieces
 
 CAM = CameraConfig(width=32, height=32)
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_first_frame_note_goes_to_a_terminal_only_when_logging_is_not_configured(monkeypatch, caplog):
+    # a script run in a shell (no logging set up, stderr a terminal): one line on stderr
+    monkeypatch.setattr(render_module._log, "hasHandlers", lambda: False)
+    tty = _Terminal()
+    announce_first_frame(tty)
+    assert tty.getvalue() == FIRST_FRAME_NOTE + "\n"
+    # piped output: nothing printed, the INFO record only
+    piped = io.StringIO()
+    with caplog.at_level(logging.INFO, logger=render_module.__name__):
+        announce_first_frame(piped)
+    assert piped.getvalue() == "" and [r.getMessage() for r in caplog.records] == [FIRST_FRAME_NOTE]
+    # logging configured (pytest, an application): the record goes to its handlers, not to the terminal
+    monkeypatch.undo()
+    tty = _Terminal()
+    announce_first_frame(tty)
+    assert tty.getvalue() == ""
 
 
 def test_wall_pieces_cut_holes_exactly():
@@ -68,6 +94,17 @@ def _room_poses(spec, per_room=3):
         free = [(x, y) for x, y in cands if clearance(spec, x, y) > 0.2][:per_room]
         poses += [Pose2D(x, y, k * math.pi / 3) for x, y in free for k in range(6)]
     return poses
+
+
+@pytest.mark.render
+def test_a_renderer_announces_its_first_frame_once(tiny, monkeypatch, caplog):
+    spec, scene = tiny
+    monkeypatch.setattr(scene._r, "rendered_a_frame", False)  # as a renderer that has drawn nothing yet
+    pose = _room_poses(spec, per_room=1)[0]
+    with caplog.at_level(logging.INFO, logger=render_module.__name__):
+        scene.render(pose)
+        scene.render(pose)
+    assert [r.getMessage() for r in caplog.records] == [FIRST_FRAME_NOTE]
 
 
 @pytest.mark.render

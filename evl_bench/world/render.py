@@ -10,8 +10,11 @@ is a large textured box (sky, landscape, grass) labelled ``window``.
 
 from __future__ import annotations
 
+import logging
 import math
+import sys
 from dataclasses import dataclass
+from typing import TextIO
 
 import numpy as np
 import sapien
@@ -20,6 +23,12 @@ from evl_bench.taxonomy import CLASS_ID, UNKNOWN
 from evl_bench.world.geometry import CameraConfig, Pose2D
 from evl_bench.world.house import HouseSpec, Material, Prim
 from evl_bench.world.textures import texture_file
+
+_log = logging.getLogger(__name__)
+FIRST_FRAME_NOTE = (
+    "evl-bench: first frame of this process: SAPIEN builds its shaders and lookup tables "
+    "(about 20 s on lavapipe; later frames take milliseconds)"
+)
 
 OUTSIDE_MARGIN_M = 14.0
 WINDOW_REVEAL_M = 0.15
@@ -245,6 +254,7 @@ class Renderer:
         sapien.render.set_global_config(max_num_materials=4096, max_num_textures=2048)
         self._renderer = sapien.render.SapienRenderer()
         self._textures: dict[str, sapien.render.RenderTexture2D] = {}
+        self.rendered_a_frame = False
 
     def texture(self, spec: dict) -> sapien.render.RenderTexture2D:
         path = str(texture_file(spec))
@@ -262,6 +272,16 @@ class Renderer:
 
 
 _RENDERER: Renderer | None = None
+
+
+def announce_first_frame(stream: TextIO | None = None) -> None:
+    """Say once, before the process's first frame, why it takes long: an INFO log record, and the same line
+    on stderr when it is a terminal and logging is not configured (a script or a shell; not pytest)."""
+    stream = sys.stderr if stream is None else stream
+    if not _log.hasHandlers() and getattr(stream, "isatty", lambda: False)():
+        print(FIRST_FRAME_NOTE, file=stream, flush=True)
+    else:
+        _log.info(FIRST_FRAME_NOTE)
 
 
 def get_renderer() -> Renderer:
@@ -387,6 +407,9 @@ class HouseScene:
         cfg = self.camera_config
         self._cam.entity.set_pose(sapien.Pose([pose.x, pose.y, cfg.height_m], _yaw_quat(pose.yaw)))
         self.scene.update_render()
+        if not self._r.rendered_a_frame:
+            announce_first_frame()
+            self._r.rendered_a_frame = True
         self._cam.take_picture()
         rgba = self._cam.get_picture("Color")
         seg = self._cam.get_picture("Segmentation")
