@@ -60,7 +60,10 @@ def test_a_lock_that_fits_passes_and_markers_that_do_not_apply_are_skipped(check
         (("torch==2.13.0+cpu", "torch==2.13.0"), "torch==2.13.0 is not a CPU build"),
         (("pytest==9.2.0", "pytest==9.2.0\nnvidia-cudnn-cu13==9.1.0"), "CUDA package nvidia-cudnn-cu13"),
         (("pytest==9.2.0", "pytest==9.2.0\nopencv-python-headless==5.1.0.95"), "2 OpenCV packages"),
-        (("setuptools==84.2.1", "setuptools==69.0.0"), "setuptools>=77 (build-system): requirements.lock has"),
+        (
+            ("setuptools==84.2.1", "setuptools==69.0.0"),
+            "setuptools>=77 (build-system): requirements.lock has",
+        ),
     ],
 )
 def test_each_disagreement_is_reported(check, change, problem):

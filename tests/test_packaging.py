@@ -51,7 +51,18 @@ def test_project_files_and_the_changelog_names_each_task_by_its_current_hash():
 @pytest.mark.slow  # minutes (the lock's ~1 GB into a new venv, from pip's cache); .ci/run runs it
 def test_the_built_wheel_in_a_fresh_venv_runs_a_tiny_episode(tmp_path):
     dist = tmp_path / "dist"
-    build = [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation", "-w", str(dist), "."]
+    build = [
+        sys.executable,
+        "-m",
+        "pip",
+        "wheel",
+        "-q",
+        "--no-deps",
+        "--no-build-isolation",
+        "-w",
+        str(dist),
+        ".",
+    ]
     subprocess.run(build, check=True, cwd=ROOT, capture_output=True)
     (wheel,) = dist.glob("evl_bench-*.whl")
     env_dir = tmp_path / "venv"
@@ -69,8 +80,12 @@ def test_the_built_wheel_in_a_fresh_venv_runs_a_tiny_episode(tmp_path):
     run += ["--split", "val", "--episodes", "0", "--results", str(tmp_path / "results")]
     subprocess.run(run, check=True, cwd=tmp_path, env=env, capture_output=True, timeout=600)
     where = "import evl_bench, baselines; print(evl_bench.__file__, baselines.__file__)"
-    files = subprocess.run([str(py), "-c", where], check=True, cwd=tmp_path, env=env, capture_output=True, text=True)
-    assert all(str(env_dir) in f for f in files.stdout.split()), files.stdout  # the wheel's, not the checkout's
+    files = subprocess.run(
+        [str(py), "-c", where], check=True, cwd=tmp_path, env=env, capture_output=True, text=True
+    )
+    assert all(str(env_dir) in f for f in files.stdout.split()), (
+        files.stdout
+    )  # the wheel's, not the checkout's
     (record,) = (tmp_path / "results").rglob("val.jsonl")
     line = json.loads(record.read_text().splitlines()[0])
     assert (line["episode"], line["agent"], line["status"], line["error"]) == (0, "rotate", "ok", None)

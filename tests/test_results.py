@@ -94,7 +94,9 @@ def test_export_writes_csv_that_reads_back(tmp_path, capsys):
     out = tmp_path / "episodes.csv"
     assert main(["export", "--results", str(V2), "--format", "csv", "--out", str(out)]) == 0
     assert "wrote" in capsys.readouterr().err
-    back = pd.read_csv(out, float_precision="round_trip")  # pandas < 3 parses floats to within 1 ulp by default
+    back = pd.read_csv(
+        out, float_precision="round_trip"
+    )  # pandas < 3 parses floats to within 1 ulp by default
     assert list(back.columns) == list(COLUMNS) and back["miou"].tolist() == load(V2)["miou"].tolist()
     assert main(["export", "--results", str(V2)]) == 0  # standard output
     assert pd.read_csv(io.StringIO(capsys.readouterr().out), float_precision="round_trip").equals(back)

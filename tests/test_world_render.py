@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from evl_bench.taxonomy import CLASS_ID, UNKNOWN
+from evl_bench.world import render as render_module
 from evl_bench.world.geometry import CameraConfig, Pose2D
 from evl_bench.world.house import generate_house
-from evl_bench.world import render as render_module
 from evl_bench.world.render import FIRST_FRAME_NOTE, MeshBuilder, announce_first_frame, wall_pieces
 
 CAM = CameraConfig(width=32, height=32)

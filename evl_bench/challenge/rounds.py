@@ -20,7 +20,7 @@ import os
 import re
 import secrets
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -281,7 +281,7 @@ def new_round(
     secret_path = Path(secret_file) if secret_file is not None else default_secret_file(round_id)
     if secret_path.exists():
         raise RoundError(f"{secret_path} exists; give another --secret-file (a secret is never overwritten)")
-    created = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    created = datetime.now(UTC).isoformat(timespec="seconds")
     for _ in range(8):
         s = secret if secret is not None else secrets.token_bytes(_SECRET_BYTES)
         rnd = Round(round_id, task_id, task.spec_hash(), houses, starts, commitment(round_id, s), created,
@@ -309,6 +309,6 @@ def reveal_round(round_id: str, secret_file: str | os.PathLike | None = None) ->
     rnd = load_round(round_id, secret_file if secret_file is not None else default_secret_file(round_id))
     if rnd.revealed:
         raise RoundError(f"round {round_id} was revealed on {rnd.revealed}")
-    rnd = dataclasses.replace(rnd, revealed=datetime.now(timezone.utc).isoformat(timespec="seconds"))
+    rnd = dataclasses.replace(rnd, revealed=datetime.now(UTC).isoformat(timespec="seconds"))
     _write_round(round_path(round_id), rnd)
     return rnd

@@ -24,7 +24,7 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -217,7 +217,7 @@ def run_episode(
     record.wall_time_s = time.perf_counter() - started
     record.timing = {**record.timing, "agent_s": agent.used_s, "agent_start_s": start_s}
     record.versions.update(_torch_threads())
-    record.created = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    record.created = datetime.now(UTC).isoformat(timespec="seconds")
     if job.challenge is not None and split == job.challenge.split:
         assert job.challenge.secret is not None
         record.round = {"id": job.challenge.round_id, "commitment": job.challenge.commitment}
