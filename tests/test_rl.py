@@ -103,7 +103,12 @@ def test_every_variant_builds_and_acts(tmp_path, name):
     v = get_variant(name)
     venv = make_vec_env(cfg)
     model = make_model(cfg, venv)
-    expected_n = {"learnt_perception": 3, "exploration_only": 5, "no_collect_no_P": 6}.get(name, 7)
+    expected_n = {
+        "learnt_perception": 3,
+        "exploration_only": 5,
+        "explore_pretrain": 5,
+        "no_collect_no_P": 6,
+    }.get(name, 7)
     assert venv.action_space.n == expected_n
     assert model.policy.features_extractor.features_dim == 512 * (v.use_phi_img + v.use_phi_res)
     assert ("propagated" in model.observation_space.spaces) == (v.use_propagated and v.use_phi_img)

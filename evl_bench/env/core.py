@@ -46,6 +46,17 @@ def observation_space(
     return spaces.Dict({k: v for k, v in obs.items() if k in keys})
 
 
+def camera_info(camera: CameraConfig) -> dict[str, Any]:
+    """The camera as the reset info gives it (intrinsics, height above the floor, size, field of view)."""
+    return {
+        "K": camera.intrinsics().tolist(),
+        "height_m": camera.height_m,
+        "width": camera.width,
+        "height": camera.height,
+        "fovy_deg": camera.fovy_deg,
+    }
+
+
 def check_observation_keys(keys: Iterable[str] | None) -> frozenset[str]:
     """The keys an agent asked for (None: all), or ValueError naming the unknown ones."""
     if keys is None:
@@ -138,13 +149,7 @@ class EVALEnv(gym.Env):
         ep.start(options.get("split", "train"), options.get("episode"), self.np_random)
         self._started = True
         info: dict[str, Any] = {
-            "camera": {
-                "K": self.camera.intrinsics().tolist(),
-                "height_m": self.camera.height_m,
-                "width": self.camera.width,
-                "height": self.camera.height,
-                "fovy_deg": self.camera.fovy_deg,
-            },
+            "camera": camera_info(self.camera),
             "reference_radius_m": self.task.reference_radius_m,
             "max_steps": self.task.max_steps,
             "max_annotations": self.task.max_annotations,

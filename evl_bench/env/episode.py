@@ -26,6 +26,7 @@ import os
 import time
 import weakref
 from collections import defaultdict
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -113,6 +114,46 @@ class Body:
     collected: list[int] = field(default_factory=list)
 
 
+def episode_address(
+    task: TaskSpec,
+    split: str,
+    episode: int | None,
+    np_random: np.random.Generator,
+    challenge: EpisodeTable | None = None,
+) -> tuple[int, int]:
+    """(house seed, start index) of an episode: an evaluation episode's (of the task's split, or of a
+    challenge round's hidden split), or for ``episode=None`` a random training house and start drawn
+    from the env's seeded generator."""
+    if episode is not None and challenge is not None and split == challenge.split:
+        return challenge.episode_address(episode)
+    if episode is not None:
+        return task.episode_address(split, episode)
+    houses = task.split_houses(split)
+    house_seed = int(houses[np_random.integers(len(houses))])
+    return house_seed, int(np_random.integers(2**31 - 1))
+
+
+def move_body(body: Body, action: int, house: HouseWorld, flow: str, timed: Callable[[str], Any]) -> None:
+    """Apply a movement action to a body: a blocked move (a collision) leaves pose, view and P_t as
+    they are; otherwise the new view is rendered and P_t carried to it with ``flow``'s optical flow."""
+    new_pose, body.collided = house.nav.step(body.pose, action)
+    if body.collided:
+        return  # same pose, same view: P_t stays as it is
+    with timed("render"):
+        frame = house.scene.render(new_pose)
+    with timed("flow"):
+        flow_ab, flow_ba = F.compute_flow(flow, body.frame, frame)
+        body.propagated = propagate_step(body.propagated, flow_ab, flow_ba)
+    body.pose, body.frame = new_pose, frame
+
+
+def exploration_term(task: TaskSpec, body: Body, bodies: list[Body]) -> float:
+    """Eq. 4 for ``body`` after a movement: a - b p_t(x_t) over every body's positions so far."""
+    rw = task.rewards
+    visited = np.array([x for b in bodies for x in b.visited])
+    return R.exploration_reward(body.pose.xy, visited, rw.a, rw.b, rw.bandwidth_m)
+
+
 class Episode:
     def __init__(
         self,
@@ -154,14 +195,7 @@ class Episode:
         if _FORKED_AFTER_START:
             raise RuntimeError(FORK_ERROR)
         _STARTED_HERE = True
-        if episode is not None and self.challenge is not None and split == self.challenge.split:
-            house_seed, start_index = self.challenge.episode_address(episode)
-        elif episode is not None:
-            house_seed, start_index = self.task.episode_address(split, episode)
-        else:  # training: a random house and start drawn from the env's seeded generator
-            houses = self.task.split_houses(split)
-            house_seed = int(houses[np_random.integers(len(houses))])
-            start_index = int(np_random.integers(2**31 - 1))
+        house_seed, start_index = episode_address(self.task, split, episode, np_random, self.challenge)
         self.split, self.episode, self.house_seed, self.start_index = split, episode, house_seed, start_index
         self.timing: dict[str, float] = defaultdict(float)
 
@@ -216,9 +250,7 @@ class Episode:
         if is_movement(action):
             self._move(body, action)
             if self.exploration_reward:
-                rw = self.task.rewards
-                visited = np.array([x for b in self.bodies for x in b.visited])
-                terms["exploration"] = R.exploration_reward(body.pose.xy, visited, rw.a, rw.b, rw.bandwidth_m)
+                terms["exploration"] = exploration_term(self.task, body, self.bodies)
             return terms
         annotate = action == ANNOTATE
         budget = self.task.max_annotations
@@ -260,15 +292,7 @@ class Episode:
         return terminated, truncated, final
 
     def _move(self, body: Body, action: int) -> None:
-        new_pose, body.collided = self.house.nav.step(body.pose, action)
-        if body.collided:
-            return  # same pose, same view: P_t stays as it is
-        with self.timed("render"):
-            frame = self.house.scene.render(new_pose)
-        with self.timed("flow"):
-            flow_ab, flow_ba = F.compute_flow(self.task.flow, body.frame, frame)
-            body.propagated = propagate_step(body.propagated, flow_ab, flow_ba)
-        body.pose, body.frame = new_pose, frame
+        move_body(body, action, self.house, self.task.flow, self.timed)
 
     def _refine(self, image: np.ndarray, labels: np.ndarray) -> None:
         with self.timed("refine"):

@@ -45,6 +45,11 @@ class RLAgent:
         zip_path, run = locate_checkpoint(checkpoint)
         meta = json.loads((run / META_FILE).read_text())
         self.variant = Variant(**meta["variant"])
+        if self.variant.explore_pretrain:
+            raise ValueError(
+                f"{zip_path} is a movement-only pretraining (explore_pretrain, trained without S_t): not an "
+                "agent; fine-tune it first: evl-bench train-rl --variant full --init-from <it>"
+            )
         self.name = meta.get("name", RLAgent.name)  # an exported policy names its results
         if not deterministic:  # sampled actions are another agent: their results are filed apart
             self.name += SAMPLED_SUFFIX

@@ -18,6 +18,17 @@ def _parser(subparsers: argparse._SubParsersAction, name: str) -> argparse.Argum
     return subparsers.add_parser(name, help=SUMMARIES[name], description=SUMMARIES[name] + ".")
 
 
+def _rate(text: str) -> float:
+    """An initial perception probability, in (0, 0.5)."""
+    try:
+        rate = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0 < rate < 0.5:
+        raise argparse.ArgumentTypeError(f"a probability in (0, 0.5), e.g. 0.1; got {text}")
+    return rate
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the RL subcommands (each sets ``func``); imports torch and SB3 (for their choices)."""
     from evl_bench.perception.presets import PRESETS
@@ -32,6 +43,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--resume", action="store_true", help="continue from the run folder's latest checkpoint")
     p.add_argument(
         "--init-from", help="exported policy folder to start from when the run folder has no checkpoint"
+    )
+    p.add_argument(
+        "--init-annotate-rate", type=_rate, help="with --init-from an explore_pretrain run: the new policy's "
+        "first P(Annotate) (default: bounce's on FixedSteps-v0 val, 0.101)",
+    )  # fmt: skip
+    p.add_argument(
+        "--init-collect-rate", type=_rate, help="... and its first P(Collect) (default: bounce's, 0.096)"
     )
     p.add_argument("--task", dest="task_id", help="training task id (default: the scale's)")
     p.add_argument("--env-factory", help="'module:function' with evl_bench.env.make's signature")
@@ -91,7 +109,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _train_rl(args: argparse.Namespace) -> None:
+    from evl_bench.actions import ANNOTATE, COLLECT
     from evl_bench.rl.train import make_config, train
+    from evl_bench.rl.transfer import BOUNCE_VAL_RATES
 
     keys = (
         "variant", "out_dir", "task_id", "env_factory", "env_preset", "total_timesteps", "n_envs", "n_steps",
@@ -102,7 +122,11 @@ def _train_rl(args: argparse.Namespace) -> None:
     if changes["out_dir"] is None:
         changes["out_dir"] = f"runs/rl/{args.variant}-{args.scale}"
     cfg = make_config(args.scale, **changes)
-    print(json.dumps(train(cfg, resume=args.resume, init_from=args.init_from), indent=2))
+    rates = dict(BOUNCE_VAL_RATES)
+    for action, rate in ((ANNOTATE, args.init_annotate_rate), (COLLECT, args.init_collect_rate)):
+        if rate is not None:
+            rates[action] = rate
+    print(json.dumps(train(cfg, resume=args.resume, init_from=args.init_from, init_rates=rates), indent=2))
 
 
 def _export_rl(args: argparse.Namespace) -> None:

@@ -22,7 +22,7 @@ import json
 import shutil
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -45,14 +45,15 @@ from evl_bench.rl.checkpoints import (
     CURVES,
     LATEST,
     META_FILE,
-    POLICY_FILE,
     count_episodes,
     last_wall_s,
+    locate_checkpoint,
     read_policy_checkpoint,
     truncate_curves,
 )
 from evl_bench.rl.features import FeatureExtractor, default_backbone_path
 from evl_bench.rl.policy import policy_kwargs, policy_observation_keys
+from evl_bench.rl.transfer import BOUNCE_VAL_RATES, load_pretrained
 from evl_bench.rl.variants import (
     ActionAdapter,
     AdaptedActions,
@@ -67,7 +68,7 @@ from evl_bench.rl.variants import (
 class TrainConfig:
     variant: str = "full"  # a name of evl_bench.rl.variants.VARIANTS
     task_id: str = "evl/FixedSteps-v0"
-    env_factory: str = "evl_bench.env:make"  # "module:function"
+    env_factory: str | None = None  # "module:function"; None: the variant's (``env_factory_ref``)
     env_preset: str | None = None  # the env's perception/render preset ("paper", "cpu", "tiny")
     flow: str = "geometric"  # simulator flow in training (the paper); estimated flow at evaluation
     max_steps: int = 256  # episode length in training
@@ -173,6 +174,18 @@ def env_overrides(cfg: TrainConfig, variant: Variant) -> dict[str, Any]:
     return out | cfg.env_overrides
 
 
+TASK_ENV_FACTORY = "evl_bench.env:make"
+EXPLORE_ENV_FACTORY = "evl_bench.env.explore:make"  # movements and R^exp only (training only)
+
+
+def env_factory_ref(cfg: TrainConfig) -> str:
+    """The env factory of a run: ``cfg.env_factory`` if given, else the explore env for the
+    ``explore_pretrain`` variant and the task's own env (``evl_bench.env.make``) for every other."""
+    if cfg.env_factory:
+        return cfg.env_factory
+    return EXPLORE_ENV_FACTORY if get_variant(cfg.variant).explore_pretrain else TASK_ENV_FACTORY
+
+
 def backbone_path(cfg: TrainConfig) -> Path:
     """The F_t backbone file of a run: ``backbone_weights`` or the default train-split backbone."""
     return Path(cfg.backbone_weights) if cfg.backbone_weights else default_backbone_path()
@@ -196,7 +209,7 @@ def build_env(cfg: TrainConfig) -> gym.Env:
     privileged = movement_privileged(movement)
     if privileged:  # the movement policy's (the space filler's floor plan); the policy never sees it
         overrides["privileged"] = privileged
-    env = load_ref(cfg.env_factory, "the env factory")(cfg.task_id, **overrides)
+    env = load_ref(env_factory_ref(cfg), "the env factory")(cfg.task_id, **overrides)
     env = EpisodeStats(env)
     env = AdaptedActions(env, ActionAdapter(variant, movement))
     keys = policy_observation_keys(variant.use_phi_img, variant.use_phi_res, variant.use_propagated)
@@ -319,17 +332,49 @@ def write_meta(cfg: TrainConfig, out: Path) -> dict:
     return meta
 
 
-def init_from_export(model: RecurrentPPO, export_dir: Path, cfg: TrainConfig, out: Path) -> None:
-    """Start ``model`` from a policy exported by ``evl-bench export-rl`` (its weights, step count and
-    learning curves; Adam starts afresh, as the export has no optimizer state)."""
-    meta = json.loads((export_dir / META_FILE).read_text())
-    if meta["config"]["variant"] != cfg.variant:
-        raise ValueError(f"{export_dir} holds variant {meta['config']['variant']!r}, not {cfg.variant!r}")
-    data, state = read_policy_checkpoint(export_dir / POLICY_FILE, device=cfg.device)
-    model.policy.load_state_dict({k: v.float() for k, v in state.items()})
-    model.num_timesteps = int(data["num_timesteps"])
-    if (export_dir / CURVES).is_file():
-        shutil.copyfile(export_dir / CURVES, out / CURVES)
+def init_from_export(
+    model: RecurrentPPO,
+    export_dir: Path,
+    cfg: TrainConfig,
+    out: Path,
+    rates: Mapping[int, float] = BOUNCE_VAL_RATES,
+) -> dict[str, Any]:
+    """Start ``model`` from an exported policy (``evl-bench export-rl``) or a run folder; returns what
+    was done (recorded in the run's ``rl_meta.json``).
+
+    Of the same variant: its weights, step count and learning curves (Adam starts afresh, as an export
+    has no optimizer state). Of ``explore_pretrain`` (the movement-only first phase) into another
+    variant: the whole network and the movement rows of the head, perception rows set so that the
+    policy takes them at ``rates`` on the reference observation (``evl_bench.rl.transfer``); the step
+    count and the curves start at 0, as a new run."""
+    zip_path, run = locate_checkpoint(export_dir)
+    meta = json.loads((run / META_FILE).read_text())
+    source = meta["config"]["variant"]
+    data, state = read_policy_checkpoint(zip_path, device=cfg.device)
+    done: dict[str, Any] = {
+        "path": str(export_dir),
+        "variant": source,
+        "num_timesteps": int(data["num_timesteps"]),
+    }
+    if source == cfg.variant:
+        model.policy.load_state_dict({k: v.float() for k, v in state.items()})
+        model.num_timesteps = int(data["num_timesteps"])
+        if (run / CURVES).is_file():
+            shutil.copyfile(run / CURVES, out / CURVES)
+        return done | {"how": "same variant: weights, step count and curves"}
+    if not get_variant(source).explore_pretrain:
+        raise ValueError(f"{export_dir} holds variant {source!r}, not {cfg.variant!r} (nor explore_pretrain)")
+    target = get_variant(cfg.variant)
+    if target.fixed_movement or target.explore_pretrain:
+        raise ValueError(
+            f"variant {cfg.variant!r} cannot start from a movement pretraining (its actions are not the movements)"
+        )
+    biases = load_pretrained(model.policy, state, rates)
+    return done | {
+        "how": "explore_pretrain transfer: network and movement logits copied, perception rows zero weight",
+        "perception_rates": {str(k): rates[k] for k in biases},
+        "perception_biases": {str(k): round(b, 6) for k, b in biases.items()},
+    }
 
 
 def reseed(model: RecurrentPPO, venv: VecEnv, cfg: TrainConfig) -> None:
@@ -339,11 +384,18 @@ def reseed(model: RecurrentPPO, venv: VecEnv, cfg: TrainConfig) -> None:
     venv.seed(cfg.seed + model.num_timesteps)
 
 
-def train(cfg: TrainConfig, resume: bool = False, init_from: str | Path | None = None) -> dict[str, Any]:
+def train(
+    cfg: TrainConfig,
+    resume: bool = False,
+    init_from: str | Path | None = None,
+    init_rates: Mapping[int, float] = BOUNCE_VAL_RATES,
+) -> dict[str, Any]:
     """Train (or resume) one agent; returns a summary (timesteps, wall time, env steps/s, paths).
 
-    ``init_from``: an exported policy folder to start from when the run folder has no checkpoint
-    (a run whose folder was lost continues from its committed export, with a fresh Adam state)."""
+    ``init_from``: an exported policy folder (or a run folder) to start from when the run folder has
+    no checkpoint: a run whose folder was lost continues from its committed export, with a fresh Adam
+    state; or a movement pretraining (``explore_pretrain``) initialises another variant, its
+    perception actions taken at ``init_rates`` (action -> probability) at first (``init_from_export``)."""
     torch.set_num_threads(cfg.torch_threads)
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -358,9 +410,10 @@ def train(cfg: TrainConfig, resume: bool = False, init_from: str | Path | None =
         if resume:
             print(f"no checkpoint in {out}; starting afresh", file=sys.stderr)
         model = make_model(cfg, venv)
-        write_meta(cfg, out)
+        meta = write_meta(cfg, out)
         if init_from is not None:
-            init_from_export(model, Path(init_from), cfg, out)
+            meta["initialised_from"] = init_from_export(model, Path(init_from), cfg, out, init_rates)
+            (out / META_FILE).write_text(json.dumps(meta, indent=2, sort_keys=True))
     start_steps = model.num_timesteps
     if start_steps:  # a continued run, from its checkpoint or from an export
         reseed(model, venv, cfg)

@@ -29,6 +29,9 @@ class Variant:
     allow_collect: bool = True  # Collect is in the action space
     threshold_perception: bool = False  # policy only moves; Annotate/Collect by the 30 %/85 % rule
     fixed_movement: bool = False  # a movement policy moves; the policy picks move-on/Annotate/Collect
+    #: A first training phase, not an agent: the 5 movements on the explore env (R^exp alone, no
+    #: perception: ``evl_bench.env.explore``), to initialise another variant from (``--init-from``).
+    explore_pretrain: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -44,6 +47,7 @@ VARIANTS: dict[str, Variant] = {
         Variant("no_collect_no_P", use_propagated=False, allow_collect=False),
         Variant("exploration_only", threshold_perception=True),
         Variant("learnt_perception", fixed_movement=True),
+        Variant("explore_pretrain", explore_pretrain=True),
     )
 }
 
@@ -85,8 +89,8 @@ class ActionAdapter:
     """Maps a variant's policy action to environment actions.
 
     Policy action spaces: 7 actions (full and most ablations), 6 (no Collect), 5 movements
-    (``exploration_only``), 3 = (move on along the movement policy's path, Annotate, Collect)
-    (``learnt_perception``).
+    (``exploration_only``, ``explore_pretrain``), 3 = (move on along the movement policy's path,
+    Annotate, Collect) (``learnt_perception``).
     """
 
     def __init__(self, variant: Variant, movement_policy: MovementPolicy | None = None):
@@ -100,7 +104,7 @@ class ActionAdapter:
     def n_actions(self) -> int:
         if self.variant.fixed_movement:
             return 3
-        if self.variant.threshold_perception:
+        if self.variant.threshold_perception or self.variant.explore_pretrain:
             return len(MOVEMENT_ACTIONS)
         return NUM_ACTIONS if self.variant.allow_collect else NUM_ACTIONS - 1
 

@@ -1,0 +1,194 @@
+"""A training-only env: the EVAL env's movements and exploration reward (eq. 4), and nothing else.
+
+For the first phase of the RL agent's training route (a) of issue 40 (``train-rl --variant
+explore_pretrain``, docs/rl-agent.md "Training route for issue 40"): the five movement actions, the
+same houses, starts, views, P_t and R^exp as ``evl_bench.env.make`` gives along the same path, but no
+segmentation network, no reference views and no perception actions, so a step costs a render, the
+flow and F_t (tens of milliseconds) instead of an online refinement (seconds).
+
+It is not a task: it never scores anything and no result is ever made with it; evaluation always
+uses ``evl_bench.env.make``. What differs from the task's env along a movement-only path:
+- ``segmentation`` (S_t) is all ``UNKNOWN`` (255): there is no network to predict it (the RL
+  policy's colour code of 255 is black, i.e. zeros in phi_img's S_t channels);
+- the reward is R^exp alone (the final reward of a movement-only episode is 0 in the task's env too:
+  its network never changes after the first view); ``info`` has no mIoU;
+- the episode ends after ``max_steps`` steps, for either protocol (no annotation is ever made).
+
+    make("evl/FixedSteps-v0", features=True, feature_extractor=fx, max_steps=256, flow="geometric")
+"""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from collections.abc import Callable, Iterable
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from evl_bench.actions import MOVEMENT_ACTIONS, NUM_MOVES, check_action
+from evl_bench.env.actions import PRIVILEGED
+from evl_bench.env.core import camera_info, check_observation_keys, observation_space
+from evl_bench.env.episode import Body, HouseWorld, episode_address, exploration_term, move_body
+from evl_bench.env.reference import episode_start
+from evl_bench.env.tasks import TaskSpec, get_task
+from evl_bench.perception.presets import get_preset
+from evl_bench.perception.propagation import unknown_fraction
+from evl_bench.taxonomy import UNKNOWN
+from evl_bench.world.geometry import CameraConfig
+
+
+class ExploreEnv(gym.Env):
+    """Movements and the exploration reward of a task's episodes, without perception (training only).
+
+    Reset with ``options={"split": "val", "episode": i}`` for the start of an evaluation episode (the
+    same start pose as the task's env) or with ``seed=s`` for a random train-split episode, drawn as
+    the task's env draws it. Arguments as ``evl_bench.env.make``'s; ``exploration_reward`` must be
+    True (it is the only reward here).
+    """
+
+    metadata = {"render_modes": [], "name": "evl_explore_v0"}
+
+    def __init__(
+        self,
+        task: TaskSpec | str,
+        privileged: frozenset[str] | set[str] | tuple[str, ...] = frozenset(),
+        features: bool = False,
+        feature_extractor: Callable[[np.ndarray], np.ndarray] | None = None,
+        exploration_reward: bool = True,
+        observation_keys: Iterable[str] | None = None,
+        **overrides: Any,
+    ) -> None:
+        if not exploration_reward:
+            raise ValueError(
+                "the explore env's only reward is the exploration reward: exploration_reward=False"
+            )
+        self.task = get_task(task) if isinstance(task, str) else task
+        if overrides:
+            self.task = self.task.replace(**overrides)
+        self.privileged = frozenset(privileged)
+        if self.privileged - PRIVILEGED:
+            raise ValueError(f"unknown privileged information {sorted(self.privileged - PRIVILEGED)}")
+        if features and feature_extractor is None:
+            raise ValueError("features=True needs a feature_extractor")
+        self.feature_extractor = feature_extractor if features else None
+        self.observation_keys = check_observation_keys(observation_keys)
+        preset = get_preset(self.task.preset)
+        self.camera = CameraConfig(width=preset.image_size, height=preset.image_size)
+        space = observation_space(self.camera, self.privileged, self.feature_extractor, self.observation_keys)
+        if "segmentation" in space.spaces:  # no network: S_t is all UNKNOWN (255)
+            space.spaces["segmentation"] = spaces.Box(
+                0, 255, (self.camera.height, self.camera.width), np.uint8
+            )
+        self.observation_space = space
+        self.action_space = spaces.Discrete(NUM_MOVES)
+        self.world: HouseWorld | None = None
+        self.timing: dict[str, float] = defaultdict(float)
+        self._body: Body | None = None
+
+    @property
+    def body(self) -> Body:
+        if self._body is None:
+            raise RuntimeError("call reset() before step()")
+        return self._body
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        split = options.get("split", "train")
+        house_seed, start_index = episode_address(self.task, split, options.get("episode"), self.np_random)
+        self.world = None
+        self.world = HouseWorld.get(house_seed, self.task.house_size, self.camera)
+        start = episode_start(self.task.episode_seed, split, house_seed, start_index, self.world.nav)
+        frame = self.world.scene.render(start)
+        self._body = Body(start, frame, frame.labels.copy(), visited=[start.xy])
+        self.t = 0
+        self.house_seed, self.start_index = house_seed, start_index
+        info: dict[str, Any] = {
+            "camera": camera_info(self.camera),
+            "reference_radius_m": self.task.reference_radius_m,
+            "max_steps": self.task.max_steps,
+            **self._body_info(),
+        }
+        if self.privileged & {"pose", "floor_plan"}:
+            info["start_pose"] = start.to_list()
+        if "floor_plan" in self.privileged:
+            nav = self.world.nav
+            info["floor_plan"] = {
+                "free": nav.free.copy(),
+                "cell": float(nav.cell),
+                "origin": [float(v) for v in nav.origin],
+            }
+        return self._observation(), info
+
+    def step(self, action):
+        body = self.body
+        action = check_action(action)
+        if action not in MOVEMENT_ACTIONS:
+            raise ValueError(f"the explore env has movement actions 0..{NUM_MOVES - 1} only, got {action}")
+        assert self.world is not None
+        body.actions.append(action)
+        move_body(body, action, self.world, self.task.flow, self._timed)
+        reward = exploration_term(self.task, body, [body])
+        self.t += 1
+        body.visited.append(body.pose.xy)
+        body.poses.append(body.pose.to_list())
+        terminated = self.t >= self.task.max_steps
+        info = {"reward_terms": {"exploration": reward}, **self._body_info()}
+        return self._observation(), reward, terminated, False, info
+
+    def _body_info(self) -> dict[str, Any]:
+        body = self.body
+        return {
+            "step": self.t,
+            "collided": bool(body.collided),
+            "unknown_fraction": unknown_fraction(body.propagated),
+        }
+
+    def _observation(self) -> dict[str, Any]:
+        body, keys = self.body, self.observation_keys
+        obs: dict[str, Any] = {}
+        if "image" in keys:
+            obs["image"] = body.frame.rgb.copy()
+        if "segmentation" in keys:
+            obs["segmentation"] = np.full(body.frame.labels.shape, UNKNOWN, np.uint8)
+        if "propagated" in keys:
+            obs["propagated"] = body.propagated.astype(np.uint8)
+        if "collided" in keys:
+            obs["collided"] = int(body.collided)
+        if self.feature_extractor is not None and "features" in keys:
+            with self._timed("features"):
+                obs["features"] = np.asarray(self.feature_extractor(body.frame.rgb), dtype=np.float32)
+        if "pose" in self.privileged and "pose" in keys:
+            obs["pose"] = np.array(body.pose.to_list(), dtype=np.float32)
+        if "depth" in self.privileged and "depth" in keys:
+            obs["depth"] = body.frame.depth.astype(np.float32)
+        return obs
+
+    def _timed(self, name: str) -> _Timer:
+        return _Timer(self.timing, name)
+
+    def close(self) -> None:
+        self.world = None
+        self._body = None
+
+
+class _Timer:
+    def __init__(self, sink: dict[str, float], name: str) -> None:
+        self.sink, self.name = sink, name
+
+    def __enter__(self) -> None:
+        self.t0 = time.perf_counter()
+
+    def __exit__(self, *exc: object) -> None:
+        self.sink[self.name] += time.perf_counter() - self.t0
+
+
+def make(
+    task_id: str, privileged: frozenset[str] | set[str] | tuple[str, ...] = frozenset(), **kwargs: Any
+) -> ExploreEnv:
+    """The explore env of a registered task (``evl_bench.env.make``'s signature: a train-rl env factory,
+    ``evl_bench.env.explore:make``)."""
+    return ExploreEnv(get_task(task_id), privileged=privileged, **kwargs)

@@ -1,0 +1,225 @@
+"""Route (a) of issue 40: the movement-only pretraining (``explore_pretrain`` on the explore env) and its
+weight transfer into the full model. The fake-env tests are fast; the ``render`` ones use the real
+explore env on ``evl/TinyFixedSteps-v0`` (32x32, tiny houses)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+import evl_bench.env as evl
+from evl_bench.actions import ANNOTATE, COLLECT, NUM_MOVES
+from evl_bench.env.explore import ExploreEnv
+from evl_bench.env.explore import make as make_explore
+from evl_bench.rl import features as feat
+from evl_bench.rl.agent import RLAgent
+from evl_bench.rl.checkpoints import export_policy, load_policy
+from evl_bench.rl.train import (
+    EXPLORE_ENV_FACTORY,
+    TASK_ENV_FACTORY,
+    env_factory_ref,
+    init_from_export,
+    make_config,
+    make_model,
+    make_vec_env,
+    train,
+)
+from evl_bench.rl.transfer import (
+    BOUNCE_VAL_RATES,
+    action_probabilities,
+    perception_biases,
+    reference_observation,
+    transfer_state,
+)
+from evl_bench.taxonomy import UNKNOWN
+
+FAKE = "tests.rl_fake_env:make"
+TASK = "evl/TinyFixedSteps-v0"
+
+
+@pytest.fixture(scope="module")
+def random_backbone(tmp_path_factory):
+    torch.manual_seed(0)
+    return feat.save_backbone(feat.ResNetBackbone(), tmp_path_factory.mktemp("bb") / "random.pt")
+
+
+@pytest.fixture(autouse=True)
+def _threads_and_test_backbone(monkeypatch, random_backbone):
+    torch.set_num_threads(1)
+    monkeypatch.setenv("EVL_RL_BACKBONE", str(random_backbone))
+
+
+def fake(tmp_path, name, **changes):
+    return make_config(
+        "tiny",
+        **{"env_factory": FAKE, "out_dir": str(tmp_path / name), "device": "cpu", "n_envs": 1, **changes},
+    )
+
+
+def head_logits(policy, obs: dict[str, np.ndarray]) -> np.ndarray:
+    """The raw logits of the policy's head (its action net's output) at an episode's start."""
+    seen: list[torch.Tensor] = []
+    hook = policy.action_net.register_forward_hook(lambda _m, _i, out: seen.append(out.detach()))
+    action_probabilities(policy, obs)
+    hook.remove()
+    return seen[0][0].numpy().astype(np.float64)
+
+
+# -- env factory -------------------------------------------------------------------------------------
+def test_the_pretraining_variant_trains_on_the_explore_env_by_default():
+    assert env_factory_ref(make_config("tiny", variant="explore_pretrain")) == EXPLORE_ENV_FACTORY
+    assert env_factory_ref(make_config("tiny", variant="full")) == TASK_ENV_FACTORY
+    assert env_factory_ref(make_config("tiny", variant="explore_pretrain", env_factory=FAKE)) == FAKE
+
+
+# -- weight transfer ---------------------------------------------------------------------------------
+def test_transfer_keeps_the_movement_logits_and_sets_the_perception_rates(tmp_path):
+    train(fake(tmp_path, "pre", variant="explore_pretrain", total_timesteps=64))
+    export_policy(tmp_path / "pre", tmp_path / "pre-export")  # float16, as committed
+    pre = load_policy(tmp_path / "pre-export" / "policy.zip")
+    assert pre.action_space.n == NUM_MOVES
+    summary = train(fake(tmp_path, "ft", total_timesteps=32), init_from=tmp_path / "pre-export")
+    assert summary["timesteps"] == 32  # a new run: its steps count from 0
+    meta = json.loads((tmp_path / "ft" / "rl_meta.json").read_text())["initialised_from"]
+    assert meta["variant"] == "explore_pretrain" and meta["num_timesteps"] == 64
+    # the fine-tuned run's first weights: transfer again into a fresh model, without training
+    cfg = fake(tmp_path, "ft2")
+    model = make_model(cfg, make_vec_env(cfg))
+    init_from_export(model, tmp_path / "pre-export", cfg, tmp_path / "ft2")
+    full = model.policy
+    full.set_training_mode(False)
+    assert full.action_space.n == 7
+
+    zero = reference_observation(full.observation_space)  # no perception in it: S_t, P_t unknown
+    assert zero["segmentation"].max() == zero["propagated"].min() == UNKNOWN and zero["features"].max() == 0
+    rng = np.random.default_rng(0)
+    seen = {
+        k: (rng.integers(0, 40, v.shape) if k != "features" else rng.normal(size=v.shape)).astype(v.dtype)
+        for k, v in zero.items()
+    }
+    for obs in (zero, seen):
+        before, after = head_logits(pre, obs), head_logits(full, obs)
+        np.testing.assert_allclose(after[:NUM_MOVES], before, rtol=0, atol=1e-5)
+    probs = action_probabilities(full, zero)
+    assert probs[ANNOTATE] == pytest.approx(BOUNCE_VAL_RATES[ANNOTATE], abs=1e-5)
+    assert probs[COLLECT] == pytest.approx(BOUNCE_VAL_RATES[COLLECT], abs=1e-5)
+    w = full.state_dict()["action_net.weight"]
+    assert torch.all(w[NUM_MOVES:] == 0)  # perception logits do not depend on the state at first
+    # the value head and both LSTMs come over too
+    for key in ("value_net.weight", "lstm_actor.weight_hh_l0", "lstm_critic.weight_ih_l0"):
+        assert torch.equal(full.state_dict()[key], pre.state_dict()[key])
+
+
+def test_transfer_rejects_another_network_and_other_sources(tmp_path):
+    train(fake(tmp_path, "pre", variant="explore_pretrain", total_timesteps=32))
+    with pytest.raises(ValueError, match="differ in parameters|shape"):
+        train(fake(tmp_path, "bad", variant="no_phi_res"), init_from=tmp_path / "pre")
+    with pytest.raises(ValueError, match="movement pretraining"):
+        mp = "tests.test_rl:ForwardOnly"
+        cfg = fake(tmp_path, "lp", variant="learnt_perception", movement_policy=mp)
+        train(cfg, init_from=tmp_path / "pre")
+    train(fake(tmp_path, "full", total_timesteps=32))
+    with pytest.raises(ValueError, match="nor explore_pretrain"):
+        train(fake(tmp_path, "other", variant="exploration_only"), init_from=tmp_path / "full")
+    state = {"action_net.weight": torch.zeros(7, 4), "action_net.bias": torch.zeros(7)}
+    with pytest.raises(ValueError, match="head"):
+        transfer_state(state, state, {5: 0.0, 6: 0.0})
+
+
+def test_perception_biases_solve_for_the_rates():
+    m = np.array([0.3, -1.2, 2.0, 0.1, -0.4])
+    p0 = 1 / (np.exp(m).sum() + 2)  # P(Annotate) = P(Collect) with zero perception rows
+    b = perception_biases(p0, 2, {5: 0.1, 6: 0.05})
+    logits = np.concatenate([m, [b[5], b[6]]])
+    p = np.exp(logits) / np.exp(logits).sum()
+    assert p[5] == pytest.approx(0.1, abs=1e-12) and p[6] == pytest.approx(0.05, abs=1e-12)
+    with pytest.raises(ValueError):
+        perception_biases(p0, 2, {5: 0.7, 6: 0.4})
+
+
+def test_a_pretraining_is_no_agent_and_resumes(tmp_path):
+    cfg = fake(tmp_path, "pre", variant="explore_pretrain", total_timesteps=64)
+    assert train(cfg)["timesteps"] == 64
+    with pytest.raises(ValueError, match="not an agent"):
+        RLAgent(tmp_path / "pre")
+    resumed = train(fake(tmp_path, "pre", variant="explore_pretrain", total_timesteps=128), resume=True)
+    assert resumed["timesteps"] == 128 and resumed["new_timesteps"] == 64
+    rows = list(csv.DictReader((tmp_path / "pre" / "curves.csv").open()))
+    assert [int(r["episode"]) for r in rows] == list(range(4))
+    assert all(int(r["n_annotate"]) == int(r["n_collect"]) == 0 for r in rows)
+
+
+def test_cli_rejects_a_bad_initial_rate():
+    run = subprocess.run(
+        [sys.executable, "-m", "evl_bench.rl.commands", "train-rl", "--init-annotate-rate", "0.7"],
+        capture_output=True,
+        text=True,
+    )
+    assert run.returncode == 2 and "probability in (0, 0.5)" in run.stderr
+    assert "Traceback" not in run.stderr
+
+
+# -- the real explore env ----------------------------------------------------------------------------
+@pytest.mark.render
+def test_explore_env_gives_the_task_envs_path_and_exploration_reward_exactly():
+    rng = np.random.default_rng(3)
+    actions = [int(a) for a in rng.integers(0, NUM_MOVES, 40)]
+    task_env = evl.make(TASK, privileged={"pose", "depth"})
+    explore = make_explore(TASK, privileged={"pose", "depth"})
+    for episode in (0, 1):
+        a_obs, a_info = task_env.reset(options={"split": "val", "episode": episode})
+        b_obs, b_info = explore.reset(options={"split": "val", "episode": episode})
+        assert a_info["camera"] == b_info["camera"] and a_info["collided"] == b_info["collided"]
+        n_collided, done = 0, False
+        for action in actions:
+            for key in ("image", "propagated", "pose", "depth", "collided"):
+                assert np.array_equal(a_obs[key], b_obs[key]), key
+            assert b_obs["segmentation"].max() == b_obs["segmentation"].min() == UNKNOWN
+            a_obs, _, a_term, _, a_info = task_env.step(action)
+            b_obs, b_rew, b_term, _, b_info = explore.step(action)
+            assert b_rew == a_info["reward_terms"]["exploration"]  # exactly
+            assert b_info["unknown_fraction"] == a_info["unknown_fraction"]
+            n_collided += b_info["collided"]
+            assert a_term == b_term
+            if a_term:
+                done = True
+                break
+        assert done and a_info["reward_terms"]["final"] == 0.0  # a movement-only episode: no final reward
+        assert n_collided < len(actions)
+    with pytest.raises(ValueError, match="movement actions"):
+        explore.step(ANNOTATE)
+    with pytest.raises(ValueError, match="exploration reward"):
+        ExploreEnv(TASK, exploration_reward=False)
+
+
+@pytest.mark.render
+def test_pretraining_on_the_real_explore_env_never_refines(tmp_path, monkeypatch):
+    from evl_bench.env.episode import Episode
+    from evl_bench.perception.trainer import OnlineSegmenter
+
+    calls: list[str] = []
+
+    def spy(name):
+        def refuse(*args, **kwargs):
+            calls.append(name)
+            raise AssertionError(f"{name} called in pretraining")
+
+        return refuse
+
+    monkeypatch.setattr(OnlineSegmenter, "__init__", spy("OnlineSegmenter"))
+    monkeypatch.setattr(OnlineSegmenter, "add_and_refine", spy("add_and_refine"))
+    monkeypatch.setattr(Episode, "start", spy("Episode.start"))
+    cfg = make_config(
+        "tiny", task_id=TASK, variant="explore_pretrain", out_dir=str(tmp_path / "pre"), device="cpu",
+        n_envs=1, n_steps=16, minibatch_size=16, max_steps=12, total_timesteps=32,
+    )  # fmt: skip
+    summary = train(cfg)
+    assert summary["timesteps"] == 32 and calls == []
+    rows = list(csv.DictReader((tmp_path / "pre" / "curves.csv").open()))
+    assert len(rows) == 2 and all(float(r["r_exploration"]) > 0 for r in rows)
