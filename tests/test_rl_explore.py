@@ -223,3 +223,17 @@ def test_pretraining_on_the_real_explore_env_never_refines(tmp_path, monkeypatch
     assert summary["timesteps"] == 32 and calls == []
     rows = list(csv.DictReader((tmp_path / "pre" / "curves.csv").open()))
     assert len(rows) == 2 and all(float(r["r_exploration"]) > 0 for r in rows)
+
+
+@pytest.mark.render
+def test_the_coverage_script_walks_a_start_without_refining(load_script):
+    bench = load_script("benchmarks/analyses/explore_coverage.py")
+    env = make_explore(TASK, max_steps=12)
+    rows = [
+        bench.walk(bench.make_mover(name, None), env, TASK, "val", 0, 12) for name in ("bounce", "random")
+    ]
+    for row in rows:
+        assert 1 <= row["cells"] <= 13 and row["path_m"] <= 12 * 0.25 + 1e-9 and row["floor_m2"] > 0
+        assert 0 < row["r_exp"] <= 12 * 0.003
+    again = bench.walk(bench.make_mover("random", None), env, TASK, "val", 0, 12)
+    assert again == rows[1]  # seeded by the episode
