@@ -88,6 +88,9 @@ def test_transfer_keeps_the_movement_logits_and_sets_the_perception_rates(tmp_pa
     assert summary["timesteps"] == 32  # a new run: its steps count from 0
     meta = json.loads((tmp_path / "ft" / "rl_meta.json").read_text())["initialised_from"]
     assert meta["variant"] == "explore_pretrain" and meta["num_timesteps"] == 64
+    export_policy(tmp_path / "ft", tmp_path / "ft-export")
+    name = json.loads((tmp_path / "ft-export" / "rl_meta.json").read_text())["name"]
+    assert name == "rl-full-explore0k-0k"  # not rl-full-0k: another agent than the original run's
     # the fine-tuned run's first weights: transfer again into a fresh model, without training
     cfg = fake(tmp_path, "ft2")
     model = make_model(cfg, make_vec_env(cfg))

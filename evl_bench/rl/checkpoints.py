@@ -68,7 +68,9 @@ def load_policy(zip_path: str | Path, device: str = "cpu"):
 
 def default_export_name(meta: dict, steps: int) -> str:
     """``rl-<variant>-<k steps>k``; a ``learnt_perception`` policy also names the path it learnt on
-    (``rl-learnt-perception-space-filler-51k``), as one trained on bounce's path is another agent."""
+    (``rl-learnt-perception-space-filler-51k``), as one trained on bounce's path is another agent, and
+    one fine-tuned from a movement pretraining names that pretraining's steps (``rl-full-explore60k-20k``:
+    its own step count starts at 0, so it must not share ``rl-full-20k`` with the original run)."""
     variant = meta["variant"]["name"].replace("_", "-")
     ref = meta["config"].get("movement_policy") if meta["variant"].get("fixed_movement") else None
     if ref:
@@ -76,6 +78,9 @@ def default_export_name(meta: dict, steps: int) -> str:
         variant += "-" + str(
             getattr(mover, "base_name", None) or getattr(mover, "name", None) or mover.__name__
         )
+    init = meta.get("initialised_from") or {}
+    if init.get("variant") == "explore_pretrain":  # fine-tuned from a movement pretraining: its own agent
+        variant += f"-explore{int(init['num_timesteps']) // 1000}k"
     return f"rl-{variant}-{steps // 1000}k"
 
 
