@@ -15,7 +15,9 @@ Per episode and agent it measures over ``--steps`` movements: ``cells``, the dis
 of the floor the agent stood in; ``floor_m2``, the floor area (10 cm cells) it saw in its views
 (``coverage.py``'s voxels); ``r_exp``, the exploration reward summed (eq. 4: what the pretraining
 maximises); ``path_m`` and ``collisions``. Prints one JSON line per (agent, episode), then the means
-per agent and each agent's paired difference from bounce (bootstrap over episodes).
+per agent and each agent's paired difference from bounce (bootstrap over episodes). ``--from-log``
+adds the per-episode lines of earlier runs (same task, split, episodes and steps) for agents not run
+now (e.g. the baselines walked once, the policy at each checkpoint).
 Takes: ~10-20 s per agent-episode here (rendering, flow, F_t; no refinement): ~8 min for the defaults.
 """
 
@@ -135,6 +137,7 @@ def main() -> None:
     ap.add_argument("--episodes", default="0-7")
     ap.add_argument("--steps", type=int, default=256)
     ap.add_argument("--agents", nargs="+", default=list(AGENTS), choices=AGENTS)
+    ap.add_argument("--from-log", nargs="+", type=Path, default=[], help="earlier output to include")
     args = ap.parse_args()
     torch.set_num_threads(1)
     import evl_bench.env as evl
@@ -158,6 +161,15 @@ def main() -> None:
             rows[name].append(row)
             print(json.dumps({"agent": name, **row}), flush=True)
         env.close()
+    for path in args.from_log:
+        for line in path.read_text().splitlines():
+            row = json.loads(line) if line.startswith('{"agent"') else None
+            if row and row["agent"] not in args.agents and row["episode"] in episodes:
+                rows.setdefault(row.pop("agent"), []).append(row)
+    for rs in rows.values():
+        rs.sort(key=lambda r: r["episode"])
+        if [r["episode"] for r in rs] != list(episodes):
+            raise SystemExit(f"an agent lacks some of episodes {args.episodes}: {[r['episode'] for r in rs]}")
     keys = ("cells", "floor_m2", "r_exp", "path_m", "collisions")
     means = {a: {k: round(float(np.mean([r[k] for r in rs])), 3) for k in keys} for a, rs in rows.items()}
     out: dict = {"episodes": len(episodes), "steps": args.steps, "means": means}
