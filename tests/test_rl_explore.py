@@ -156,6 +156,9 @@ def test_a_pretraining_is_no_agent_and_resumes(tmp_path):
     rows = list(csv.DictReader((tmp_path / "pre" / "curves.csv").open()))
     assert [int(r["episode"]) for r in rows] == list(range(4))
     assert all(int(r["n_annotate"]) == int(r["n_collect"]) == 0 for r in rows)
+    from evl_bench.rl.report import read_curves, summary
+
+    assert "r_exploration" in summary(read_curves(tmp_path / "pre"))["last"]
 
 
 def test_cli_rejects_a_bad_initial_rate():
@@ -240,3 +243,12 @@ def test_the_coverage_script_walks_a_start_without_refining(load_script):
         assert 0 < row["r_exp"] <= 12 * 0.003
     again = bench.walk(bench.make_mover("random", None), env, TASK, "val", 0, 12)
     assert again == rows[1]  # seeded by the episode
+
+
+def test_the_curves_of_a_pretraining_leave_out_its_missing_miou():
+    import pandas as pd
+
+    from evl_bench.rl.report import columns
+
+    df = pd.DataFrame({"reward": [0.5, 0.6], "miou": [float("nan")] * 2, "r_exploration": [0.5, 0.6]})
+    assert columns(df) == ["reward", "r_exploration"]

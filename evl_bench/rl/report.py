@@ -37,9 +37,14 @@ def read_curves(path: str | Path) -> pd.DataFrame:
     return df
 
 
+def columns(df: pd.DataFrame) -> list[str]:
+    """The curves a run has (a movement pretraining has no mIoU: its column is all NaN)."""
+    return [c for c in COLUMNS if c in df and df[c].notna().any()]
+
+
 def summary(df: pd.DataFrame, window: int = 10) -> dict[str, Any]:
     """First-``window`` and last-``window`` episode means, and the training so far."""
-    cols = [c for c in COLUMNS if c in df]
+    cols = columns(df)
     first, last = df.head(window)[cols].mean(), df.tail(window)[cols].mean()
     return {
         "episodes": len(df),
@@ -58,7 +63,7 @@ def plot(df: pd.DataFrame, out: str | Path, window: int = 10, title: str = "") -
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    cols = [c for c in COLUMNS if c in df]
+    cols = columns(df)
     fig, axes = plt.subplots(2, (len(cols) + 1) // 2, figsize=(4 * ((len(cols) + 1) // 2), 6), squeeze=False)
     x = df["episode"].to_numpy()
     for ax, col in zip(axes.flat, cols, strict=False):
