@@ -17,7 +17,8 @@ from evl_bench.env.tasks import EpisodeTable, TaskSpec, get_task
 from evl_bench.env.view import map_panel, side_by_side
 from evl_bench.perception.presets import get_preset
 from evl_bench.taxonomy import NUM_CLASSES
-from evl_bench.world.geometry import CameraConfig
+from evl_bench.world.geometry import CameraConfig, Pose2D
+from evl_bench.world.navigation import NavGrid
 
 
 def observation_space(
@@ -55,6 +56,21 @@ def camera_info(camera: CameraConfig) -> dict[str, Any]:
         "height": camera.height,
         "fovy_deg": camera.fovy_deg,
     }
+
+
+def privileged_reset_info(privileged: frozenset[str], start: Pose2D, nav: NavGrid) -> dict[str, Any]:
+    """What the reset info adds for privileged agents: the start pose (``pose`` or ``floor_plan``)
+    and the floor plan's free cells, cell size and origin (``floor_plan``)."""
+    info: dict[str, Any] = {}
+    if privileged & {"pose", "floor_plan"}:
+        info["start_pose"] = start.to_list()
+    if "floor_plan" in privileged:
+        info["floor_plan"] = {
+            "free": nav.free.copy(),
+            "cell": float(nav.cell),
+            "origin": [float(v) for v in nav.origin],
+        }
+    return info
 
 
 def check_observation_keys(keys: Iterable[str] | None) -> frozenset[str]:
@@ -155,15 +171,7 @@ class EVALEnv(gym.Env):
             "max_annotations": self.task.max_annotations,
             **ep.body_info(0, with_scores=False),  # the reference views stay hidden
         }
-        if self.privileged & {"pose", "floor_plan"}:
-            info["start_pose"] = ep.bodies[0].pose.to_list()
-        if "floor_plan" in self.privileged:
-            nav = ep.house.nav
-            info["floor_plan"] = {
-                "free": nav.free.copy(),
-                "cell": float(nav.cell),
-                "origin": [float(v) for v in nav.origin],
-            }
+        info.update(privileged_reset_info(self.privileged, ep.bodies[0].pose, ep.house.nav))
         return self._observation(), info
 
     def step(self, action):

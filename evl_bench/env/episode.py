@@ -314,7 +314,7 @@ class Episode:
 
     # ------------------------------------------------------------------ outputs
     def timed(self, name: str):
-        return _Timer(self.timing, name)
+        return Timer(self.timing, name)
 
     def _curve_point(self, step: int | None = None) -> CurvePoint:
         return CurvePoint(
@@ -368,7 +368,9 @@ class Episode:
         )
 
 
-class _Timer:
+class Timer:
+    """``with Timer(sink, name):`` adds the block's wall seconds to ``sink[name]``."""
+
     def __init__(self, sink: dict[str, float], name: str) -> None:
         self.sink, self.name = sink, name
 

@@ -19,7 +19,6 @@ uses ``evl_bench.env.make``. What differs from the task's env along a movement-o
 
 from __future__ import annotations
 
-import time
 from collections import defaultdict
 from collections.abc import Callable, Iterable
 from typing import Any
@@ -30,8 +29,8 @@ from gymnasium import spaces
 
 from evl_bench.actions import MOVEMENT_ACTIONS, NUM_MOVES, check_action
 from evl_bench.env.actions import PRIVILEGED
-from evl_bench.env.core import camera_info, check_observation_keys, observation_space
-from evl_bench.env.episode import Body, HouseWorld, episode_address, exploration_term, move_body
+from evl_bench.env.core import camera_info, check_observation_keys, observation_space, privileged_reset_info
+from evl_bench.env.episode import Body, HouseWorld, Timer, episode_address, exploration_term, move_body
 from evl_bench.env.reference import episode_start
 from evl_bench.env.tasks import TaskSpec, get_task
 from evl_bench.perception.presets import get_preset
@@ -112,15 +111,7 @@ class ExploreEnv(gym.Env):
             "max_steps": self.task.max_steps,
             **self._body_info(),
         }
-        if self.privileged & {"pose", "floor_plan"}:
-            info["start_pose"] = start.to_list()
-        if "floor_plan" in self.privileged:
-            nav = self.world.nav
-            info["floor_plan"] = {
-                "free": nav.free.copy(),
-                "cell": float(nav.cell),
-                "origin": [float(v) for v in nav.origin],
-            }
+        info.update(privileged_reset_info(self.privileged, start, self.world.nav))
         return self._observation(), info
 
     def step(self, action):
@@ -167,23 +158,12 @@ class ExploreEnv(gym.Env):
             obs["depth"] = body.frame.depth.astype(np.float32)
         return obs
 
-    def _timed(self, name: str) -> _Timer:
-        return _Timer(self.timing, name)
+    def _timed(self, name: str) -> Timer:
+        return Timer(self.timing, name)
 
     def close(self) -> None:
         self.world = None
         self._body = None
-
-
-class _Timer:
-    def __init__(self, sink: dict[str, float], name: str) -> None:
-        self.sink, self.name = sink, name
-
-    def __enter__(self) -> None:
-        self.t0 = time.perf_counter()
-
-    def __exit__(self, *exc: object) -> None:
-        self.sink[self.name] += time.perf_counter() - self.t0
 
 
 def make(
