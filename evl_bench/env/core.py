@@ -11,7 +11,7 @@ from gymnasium import spaces
 
 from evl_bench.actions import ACTIONS, NUM_ACTIONS, check_action
 from evl_bench.env.actions import OBSERVATION_KEYS, PRIVILEGED
-from evl_bench.env.episode import Episode
+from evl_bench.env.episode import Body, Episode
 from evl_bench.env.summary import EpisodeSummary
 from evl_bench.env.tasks import EpisodeTable, TaskSpec, get_task
 from evl_bench.env.view import map_panel, side_by_side
@@ -242,18 +242,30 @@ def body_observation(
     keys: frozenset[str] = OBSERVATION_KEYS,
 ) -> dict[str, Any]:
     """The observation of body i (shared by the single- and the multi-agent env), ``keys`` only."""
-    body = ep.bodies[i]
+    return observation_of(ep.bodies[i], ep.predict, ep.timed, privileged, feature_extractor, keys)
+
+
+def observation_of(
+    body: Body,
+    predict: Callable[[np.ndarray], np.ndarray],
+    timed: Callable[[str], Any],
+    privileged: frozenset[str],
+    feature_extractor: Callable[[np.ndarray], np.ndarray] | None,
+    keys: frozenset[str] = OBSERVATION_KEYS,
+) -> dict[str, Any]:
+    """A body's observation, ``keys`` only; ``predict`` gives S_t from the RGB image (the episode's
+    network, or the explore env's all-unknown map), ``timed`` times the feature extractor."""
     obs: dict[str, Any] = {}
     if "image" in keys:
         obs["image"] = body.frame.rgb.copy()
     if "segmentation" in keys:
-        obs["segmentation"] = ep.predict(body.frame.rgb)
+        obs["segmentation"] = predict(body.frame.rgb)
     if "propagated" in keys:
         obs["propagated"] = body.propagated.astype(np.uint8)
     if "collided" in keys:
         obs["collided"] = int(body.collided)
     if feature_extractor is not None and "features" in keys:
-        with ep.timed("features"):
+        with timed("features"):
             obs["features"] = np.asarray(feature_extractor(body.frame.rgb), dtype=np.float32)
     if "pose" in privileged and "pose" in keys:
         obs["pose"] = np.array(body.pose.to_list(), dtype=np.float32)

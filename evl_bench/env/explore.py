@@ -29,7 +29,13 @@ from gymnasium import spaces
 
 from evl_bench.actions import MOVEMENT_ACTIONS, NUM_MOVES, check_action
 from evl_bench.env.actions import PRIVILEGED
-from evl_bench.env.core import camera_info, check_observation_keys, observation_space, privileged_reset_info
+from evl_bench.env.core import (
+    camera_info,
+    check_observation_keys,
+    observation_of,
+    observation_space,
+    privileged_reset_info,
+)
 from evl_bench.env.episode import Body, HouseWorld, Timer, episode_address, exploration_term, move_body
 from evl_bench.env.reference import episode_start
 from evl_bench.env.tasks import TaskSpec, get_task
@@ -139,24 +145,14 @@ class ExploreEnv(gym.Env):
         }
 
     def _observation(self) -> dict[str, Any]:
-        body, keys = self.body, self.observation_keys
-        obs: dict[str, Any] = {}
-        if "image" in keys:
-            obs["image"] = body.frame.rgb.copy()
-        if "segmentation" in keys:
-            obs["segmentation"] = np.full(body.frame.labels.shape, UNKNOWN, np.uint8)
-        if "propagated" in keys:
-            obs["propagated"] = body.propagated.astype(np.uint8)
-        if "collided" in keys:
-            obs["collided"] = int(body.collided)
-        if self.feature_extractor is not None and "features" in keys:
-            with self._timed("features"):
-                obs["features"] = np.asarray(self.feature_extractor(body.frame.rgb), dtype=np.float32)
-        if "pose" in self.privileged and "pose" in keys:
-            obs["pose"] = np.array(body.pose.to_list(), dtype=np.float32)
-        if "depth" in self.privileged and "depth" in keys:
-            obs["depth"] = body.frame.depth.astype(np.float32)
-        return obs
+        return observation_of(
+            self.body,
+            _unknown_segmentation,
+            self._timed,
+            self.privileged,
+            self.feature_extractor,
+            self.observation_keys,
+        )
 
     def _timed(self, name: str) -> Timer:
         return Timer(self.timing, name)
@@ -164,6 +160,11 @@ class ExploreEnv(gym.Env):
     def close(self) -> None:
         self.world = None
         self._body = None
+
+
+def _unknown_segmentation(rgb: np.ndarray) -> np.ndarray:
+    """S_t without a network: every pixel UNKNOWN."""
+    return np.full(rgb.shape[:2], UNKNOWN, np.uint8)
 
 
 def make(
