@@ -70,7 +70,9 @@ def default_export_name(meta: dict, steps: int) -> str:
     """``rl-<variant>-<k steps>k``; a ``learnt_perception`` policy also names the path it learnt on
     (``rl-learnt-perception-space-filler-51k``), as one trained on bounce's path is another agent, and
     one fine-tuned from a movement pretraining names that pretraining's steps (``rl-full-explore60k-20k``:
-    its own step count starts at 0, so it must not share ``rl-full-20k`` with the original run)."""
+    its own step count starts at 0, so it must not share ``rl-full-20k`` with the original run). A
+    behaviour-cloned pretraining is ``rl-bc-<expert>-<k demonstration steps>k`` and its fine-tunings
+    ``rl-full-bc<expert><k>k-<k>k``."""
     variant = meta["variant"]["name"].replace("_", "-")
     ref = meta["config"].get("movement_policy") if meta["variant"].get("fixed_movement") else None
     if ref:
@@ -78,9 +80,12 @@ def default_export_name(meta: dict, steps: int) -> str:
         variant += "-" + str(
             getattr(mover, "base_name", None) or getattr(mover, "name", None) or mover.__name__
         )
+    if meta.get("imitation"):  # a behaviour-cloned movement pretraining (``evl_bench.rl.imitation``)
+        variant = f"bc-{meta['imitation']['expert_name']}"
     init = meta.get("initialised_from") or {}
     if init.get("variant") == "explore_pretrain":  # fine-tuned from a movement pretraining: its own agent
-        variant += f"-explore{int(init['num_timesteps']) // 1000}k"
+        how = f"bc{init['imitation']['expert_name']}" if init.get("imitation") else "explore"
+        variant += f"-{how}{int(init['num_timesteps']) // 1000}k"
     return f"rl-{variant}-{steps // 1000}k"
 
 

@@ -8,6 +8,7 @@ import json
 #: One line per subcommand (``evl-bench --help`` shows them without importing torch).
 SUMMARIES = {
     "train-rl": "train the RL agent (recurrent PPO) or one of its ablations",
+    "train-bc": "behaviour-clone a baseline's movements into a movement pretraining (route (b) of issue 40)",
     "export-rl": "write a trained run's policy alone (float16, no optimizer state) for committing",
     "rl-curves": "learning curves of a train-rl run (summary + PNG)",
     "pretrain-backbone": "pre-train the default F_t backbone on train houses (defaults reproduce the shipped file)",
@@ -66,6 +67,35 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, help="training seed (default: the scale's)")
     p.add_argument("--device", help="torch device of the policy, e.g. cpu or cuda (default: the scale's)")
     p.set_defaults(func=_train_rl)
+
+    b = _parser(subparsers, "train-bc")
+    b.add_argument(
+        "--expert", default="baselines.frontier:FrontierAgent", help="'module:Class' whose movements are "
+        "cloned (its next_move; it gets the privileged information it declares) (default: %(default)s)",
+    )  # fmt: skip
+    b.add_argument(
+        "--out", dest="out_dir", required=True, help="run folder (demos/, latest.zip, bc_curves.csv)"
+    )
+    b.add_argument("--resume", action="store_true", help="continue at the epoch bc_curves.csv reached")
+    b.add_argument(
+        "--scale", default="cpu", choices=list(SCALES), help="env and network preset (default: cpu)"
+    )
+    b.add_argument(
+        "--episodes", type=int, default=64, help="demonstrations, train episodes (default: %(default)s)"
+    )
+    b.add_argument("--held-out", type=int, default=8, help="of them for validation (default: %(default)s)")
+    b.add_argument(
+        "--epochs", type=int, default=20, help="passes over the demonstrations (default: %(default)s)"
+    )
+    b.add_argument(
+        "--sequences", type=int, default=2, help="episodes per gradient step (default: %(default)s)"
+    )
+    b.add_argument("--lr", type=float, default=3e-4, help="Adam learning rate (default: %(default)s)")
+    b.add_argument(
+        "--seed", type=int, default=0, help="seed of the episodes and the init (default: %(default)s)"
+    )
+    b.add_argument("--max-steps", type=int, help="episode length (default: the scale's)")
+    b.set_defaults(func=_train_bc)
 
     e = _parser(subparsers, "export-rl")
     e.add_argument("checkpoint", help="train-rl run folder or one of its .zip checkpoints")
@@ -127,6 +157,25 @@ def _train_rl(args: argparse.Namespace) -> None:
         if rate is not None:
             rates[action] = rate
     print(json.dumps(train(cfg, resume=args.resume, init_from=args.init_from, init_rates=rates), indent=2))
+
+
+def _train_bc(args: argparse.Namespace) -> None:
+    from evl_bench.rl.imitation import ImitationConfig, clone, imitation_config
+
+    try:
+        icfg = ImitationConfig(
+            expert=args.expert, episodes=args.episodes, held_out=args.held_out, epochs=args.epochs,
+            sequences=args.sequences, learning_rate=args.lr, seed=args.seed,
+        )  # fmt: skip
+    except ValueError as e:
+        import sys
+
+        print(f"evl-bench train-bc: {e}", file=sys.stderr)
+        raise SystemExit(2) from None
+    cfg = imitation_config(
+        args.scale, out_dir=args.out_dir, seed=args.seed, max_steps=args.max_steps, n_envs=1, vec_env="dummy"
+    )
+    print(json.dumps(clone(cfg, icfg, resume=args.resume), indent=2))
 
 
 def _export_rl(args: argparse.Namespace) -> None:

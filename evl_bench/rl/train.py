@@ -370,6 +370,10 @@ def init_from_export(
             f"variant {cfg.variant!r} cannot start from a movement pretraining (its actions are not the movements)"
         )
     biases = load_pretrained(model.policy, state, rates)
+    if meta.get("imitation"):  # behaviour-cloned (route (b)), not PPO on R^exp
+        done["imitation"] = {
+            k: meta["imitation"][k] for k in ("expert", "expert_name", "demo_steps", "episodes")
+        }
     return done | {
         "how": "explore_pretrain transfer: network and movement logits copied, perception rows zero weight",
         "perception_rates": {str(k): rates[k] for k in biases},
