@@ -140,6 +140,9 @@ def test_a_cloned_pretraining_fine_tunes_under_its_own_name(tmp_path):
     export_policy(tmp_path / "bc", tmp_path / "bc-export")
     meta = json.loads((tmp_path / "bc-export" / "rl_meta.json").read_text())
     assert meta["name"] == "rl-bc-turnwalk-0k"
+    assert (tmp_path / "bc-export" / "bc_curves.csv").read_text() == (
+        tmp_path / "bc" / "bc_curves.csv"
+    ).read_text()
     assert load_policy(tmp_path / "bc-export" / "policy.zip").action_space.n == NUM_MOVES
     train(
         fake(tmp_path, "ft", variant="full", total_timesteps=32, max_steps=32),

@@ -22,6 +22,7 @@ from evl_bench.loader import load_ref
 META_FILE = "rl_meta.json"
 LATEST = "latest.zip"
 CURVES = "curves.csv"
+BC_CURVES = "bc_curves.csv"  # a behaviour-cloning run's epochs (``evl_bench.rl.imitation``)
 BACKBONE_FILE = "backbone.pt"
 POLICY_FILE = "policy.zip"  # an exported, policy-only checkpoint (``export_policy``)
 
@@ -123,7 +124,7 @@ def export_policy(
     if not valid_name(meta["name"]):
         raise ValueError(f"agent name {meta['name']!r}: use letters, digits, '.', '_' or '-'")
     (out / META_FILE).write_text(json.dumps(meta, indent=2, sort_keys=True))
-    for file in (BACKBONE_FILE, CURVES):
+    for file in (BACKBONE_FILE, CURVES, BC_CURVES):
         if (run / file).is_file():
             (out / file).write_bytes((run / file).read_bytes())
     truncate_curves(out / CURVES, steps)  # only the episodes this policy was trained on

@@ -38,7 +38,7 @@ from sb3_contrib.common.recurrent.type_aliases import RNNStates
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from evl_bench.loader import load_ref
-from evl_bench.rl.checkpoints import BACKBONE_FILE, LATEST, META_FILE
+from evl_bench.rl.checkpoints import BACKBONE_FILE, BC_CURVES, LATEST, META_FILE
 from evl_bench.rl.features import FeatureExtractor
 from evl_bench.rl.policy import policy_observation_keys
 from evl_bench.rl.train import (
@@ -54,7 +54,6 @@ from evl_bench.rl.train import (
 from evl_bench.rl.variants import get_variant, movement_privileged, next_movement
 
 DEMOS = "demos"
-BC_CURVES = "bc_curves.csv"
 VARIANT = "explore_pretrain"
 
 
