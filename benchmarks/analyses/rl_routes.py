@@ -18,6 +18,7 @@ NAME=AGENT,...`` adds those agents' FixedSteps-v0 val means (all episodes they f
 and, at each of a few equal budgets of hours, the training means over the ``--window`` episodes
 before it. Wall hours depend on the machine's load (each run's conditions are in its README); steps
 are printed beside them.
+Takes: a few seconds (it reads CSV and JSONL files; no episode runs).
 """
 
 from __future__ import annotations
