@@ -97,12 +97,14 @@ def test_cloning_learns_the_experts_sequence_and_resumes(tmp_path):
     assert meta["config"]["variant"] == "explore_pretrain"
     assert meta["imitation"]["expert_name"] == "turnwalk" and meta["imitation"]["demo_steps"] == 40
     assert meta["imitation"]["collect_s"] == summary["collect_s"] > 0
-    # resuming at the epoch reached trains no further and keeps the demonstrations
+    # resuming at the epoch reached trains no further and keeps the demonstrations; two more epochs
+    # go on from there, their wall time counted on from the last row's
     again = clone(cfg, icfg, resume=True, verbose=False)
-    assert (
-        again["demo_steps"] == 40
-        and len(list(csv.DictReader((tmp_path / "bc" / "bc_curves.csv").open()))) == 10
-    )
+    more = clone(cfg, ImitationConfig(**{**icfg.__dict__, "epochs": 12}), resume=True, verbose=False)
+    grown = list(csv.DictReader((tmp_path / "bc" / "bc_curves.csv").open()))
+    assert [int(r["epoch"]) for r in grown] == list(range(12)) and more["demo_steps"] == 40
+    assert float(grown[10]["wall_s"]) > float(rows[-1]["wall_s"])
+    assert again["demo_steps"] == 40 and again["train_s"] == pytest.approx(float(rows[-1]["wall_s"]), abs=1)
 
 
 def test_sequences_are_sequence_major_and_match_stepping_the_policy(tmp_path):

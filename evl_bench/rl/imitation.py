@@ -209,7 +209,8 @@ def clone(
     """Collect the demonstrations (what is missing) and train the student; returns a summary.
 
     ``resume``: keep the demonstrations on disk (always) and continue from ``latest.zip`` at the
-    epoch ``bc_curves.csv`` reached (Adam afresh), else start the student afresh."""
+    epoch ``bc_curves.csv`` reached (Adam afresh; ``wall_s`` goes on from its last row), else start
+    the student afresh."""
     if not get_variant(cfg.variant).explore_pretrain:
         raise ValueError(f"behaviour cloning trains the {VARIANT} variant, not {cfg.variant!r}")
     torch.set_num_threads(cfg.torch_threads)
@@ -223,11 +224,12 @@ def clone(
 
     venv = DummyVecEnv([lambda: build_env(cfg)])  # the spaces train-rl's explore_pretrain policy has
     curves = out / BC_CURVES
-    done_epochs = 0
+    done_epochs, wall_before = 0, 0.0
     if resume and (out / LATEST).is_file() and curves.is_file():
         model = RecurrentPPO.load(out / LATEST, env=venv, device=cfg.device)
         with curves.open() as f:
-            done_epochs = sum(1 for _ in csv.DictReader(f))
+            rows = list(csv.DictReader(f))
+        done_epochs, wall_before = len(rows), float(rows[-1]["wall_s"]) if rows else 0.0
     else:
         curves.unlink(missing_ok=True)
         model = make_model(cfg, venv)
@@ -245,7 +247,7 @@ def clone(
     policy = model.policy
     optimizer = torch.optim.Adam(policy.parameters(), lr=icfg.learning_rate)
     rng = np.random.default_rng([icfg.seed, done_epochs])
-    t1 = time.perf_counter()
+    t1 = time.perf_counter() - wall_before  # wall_s counts across resumed segments
     for epoch in range(done_epochs, icfg.epochs):
         policy.set_training_mode(True)
         order = rng.permutation(len(train_demos))
