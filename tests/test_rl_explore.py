@@ -91,6 +91,11 @@ def test_transfer_keeps_the_movement_logits_and_sets_the_perception_rates(tmp_pa
     export_policy(tmp_path / "ft", tmp_path / "ft-export")
     name = json.loads((tmp_path / "ft-export" / "rl_meta.json").read_text())["name"]
     assert name == "rl-full-explore0k-0k"  # not rl-full-0k: another agent than the original run's
+    # a fine-tuning continued from its export (its folder lost) keeps the pretraining in its name
+    train(fake(tmp_path, "ft-more", total_timesteps=64), init_from=tmp_path / "ft-export")
+    export_policy(tmp_path / "ft-more", tmp_path / "ft-more-export")
+    more = json.loads((tmp_path / "ft-more-export" / "rl_meta.json").read_text())
+    assert more["name"] == "rl-full-explore0k-0k" and more["exported_from"]["num_timesteps"] == 64
     # the fine-tuned run's first weights: transfer again into a fresh model, without training
     cfg = fake(tmp_path, "ft2")
     model = make_model(cfg, make_vec_env(cfg))

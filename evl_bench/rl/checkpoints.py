@@ -84,6 +84,8 @@ def default_export_name(meta: dict, steps: int) -> str:
     if meta.get("imitation"):  # a behaviour-cloned movement pretraining (``evl_bench.rl.imitation``)
         variant = f"bc-{meta['imitation']['expert_name']}"
     init = meta.get("initialised_from") or {}
+    while init.get("source_initialised_from"):  # continued from an export: that run's start counts
+        init = init["source_initialised_from"]
     if init.get("variant") == "explore_pretrain":  # fine-tuned from a movement pretraining: its own agent
         how = f"bc{init['imitation']['expert_name']}" if init.get("imitation") else "explore"
         variant += f"-{how}{int(init['num_timesteps']) // 1000}k"

@@ -361,6 +361,8 @@ def init_from_export(
         model.num_timesteps = int(data["num_timesteps"])
         if (run / CURVES).is_file():
             shutil.copyfile(run / CURVES, out / CURVES)
+        if meta.get("initialised_from"):  # the source's own start (a pretraining) stays on record
+            done["source_initialised_from"] = meta["initialised_from"]
         return done | {"how": "same variant: weights, step count and curves"}
     if not get_variant(source).explore_pretrain:
         raise ValueError(f"{export_dir} holds variant {source!r}, not {cfg.variant!r} (nor explore_pretrain)")
