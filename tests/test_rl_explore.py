@@ -158,6 +158,16 @@ def test_a_pretraining_is_no_agent_and_resumes(tmp_path):
         RLAgent(tmp_path / "pre")
     resumed = train(fake(tmp_path, "pre", variant="explore_pretrain", total_timesteps=128), resume=True)
     assert resumed["timesteps"] == 128 and resumed["new_timesteps"] == 64
+    # continued from its export (the folder lost), it is still a pretraining, not a fine-tuning of one
+    train(
+        fake(tmp_path, "pre-more", variant="explore_pretrain", total_timesteps=160),
+        init_from=tmp_path / "pre",
+    )
+    export_policy(tmp_path / "pre-more", tmp_path / "pre-more-export")
+    assert (
+        json.loads((tmp_path / "pre-more-export" / "rl_meta.json").read_text())["name"]
+        == "rl-explore-pretrain-0k"
+    )
     rows = list(csv.DictReader((tmp_path / "pre" / "curves.csv").open()))
     assert [int(r["episode"]) for r in rows] == list(range(4))
     assert all(int(r["n_annotate"]) == int(r["n_collect"]) == 0 for r in rows)

@@ -18,6 +18,7 @@ from evl_bench.actions import NUM_MOVES, ROTATE_LEFT
 from evl_bench.rl import features as feat
 from evl_bench.rl.checkpoints import export_policy, load_policy
 from evl_bench.rl.imitation import (
+    CloningError,
     ImitationConfig,
     argmax_accuracy,
     bc_losses,
@@ -75,9 +76,9 @@ def test_discounted_returns_exactly():
 
 
 def test_config_rejects_bad_counts():
-    with pytest.raises(ValueError, match="held_out"):
+    with pytest.raises(CloningError, match="held_out"):
         ImitationConfig(episodes=4, held_out=4)
-    with pytest.raises(ValueError, match="positive"):
+    with pytest.raises(CloningError, match="positive"):
         ImitationConfig(epochs=0)
 
 
@@ -92,11 +93,14 @@ def test_cloning_learns_the_experts_sequence_and_resumes(tmp_path):
     rows = list(csv.DictReader((tmp_path / "bc" / "bc_curves.csv").open()))
     assert len(rows) == 10
     assert float(rows[-1]["val_nll"]) < 0.5 * float(rows[0]["val_nll"])
-    assert float(rows[-1]["val_accuracy"]) == 1.0  # the turns too: they need the LSTM's step count
+    assert float(rows[-1]["val_accuracy"]) == 1.0  # the two turns too, not only the majority move
     meta = json.loads((tmp_path / "bc" / "rl_meta.json").read_text())
     assert meta["config"]["variant"] == "explore_pretrain"
     assert meta["imitation"]["expert_name"] == "turnwalk" and meta["imitation"]["demo_steps"] == 40
     assert meta["imitation"]["collect_s"] == summary["collect_s"] > 0
+    assert meta["imitation"]["epochs_done"] == 10
+    best = min(range(10), key=lambda e: float(rows[e]["val_nll"]))
+    assert meta["imitation"]["best_epoch"] == best and (tmp_path / "bc" / "best.zip").is_file()
     # resuming at the epoch reached trains no further and keeps the demonstrations; two more epochs
     # go on from there, their wall time counted on from the last row's
     again = clone(cfg, icfg, resume=True, verbose=False)
@@ -104,6 +108,11 @@ def test_cloning_learns_the_experts_sequence_and_resumes(tmp_path):
     grown = list(csv.DictReader((tmp_path / "bc" / "bc_curves.csv").open()))
     assert [int(r["epoch"]) for r in grown] == list(range(12)) and more["demo_steps"] == 40
     assert float(grown[10]["wall_s"]) > float(rows[-1]["wall_s"])
+    # it went on from the trained student, not from a fresh one
+    assert float(grown[10]["val_nll"]) < 0.5 * float(rows[0]["val_nll"])
+    # demonstrations walked with other settings are refused, not mixed in
+    with pytest.raises(CloningError, match="other settings"):
+        clone(cfg, ImitationConfig(**{**icfg.__dict__, "seed": 1}), resume=True, verbose=False)
     assert again["demo_steps"] == 40 and again["train_s"] == pytest.approx(float(rows[-1]["wall_s"]), abs=1)
 
 
@@ -113,7 +122,7 @@ def test_sequences_are_sequence_major_and_match_stepping_the_policy(tmp_path):
     policy = load_policy(tmp_path / "bc" / "latest.zip")
     demos = [load_demo(tmp_path / "bc" / "demos" / f"ep_{i:04d}.npz") for i in range(2)]
     obs, actions, returns, starts, states = sequence_batch(policy, demos, 0.9)
-    assert starts.tolist() == [1.0] + [0.0] * 7 + [1.0] + [0.0] * 7
+    assert starts.tolist() == [0.0] * 16  # whole sequences from zero states: sb3's fused LSTM path
     assert actions.tolist() == demos[0]["actions"].tolist() + demos[1]["actions"].tolist()
     np.testing.assert_allclose(returns[8:].numpy(), discounted_returns(demos[1]["rewards"], 0.9), rtol=1e-6)
     with torch.no_grad():
@@ -141,7 +150,7 @@ def test_a_cloned_pretraining_fine_tunes_under_its_own_name(tmp_path):
     )
     export_policy(tmp_path / "bc", tmp_path / "bc-export")
     meta = json.loads((tmp_path / "bc-export" / "rl_meta.json").read_text())
-    assert meta["name"] == "rl-bc-turnwalk-0k"
+    assert meta["name"] == "rl-bc-turnwalk-0k-1ep"
     assert (tmp_path / "bc-export" / "bc_curves.csv").read_text() == (
         tmp_path / "bc" / "bc_curves.csv"
     ).read_text()
@@ -152,28 +161,31 @@ def test_a_cloned_pretraining_fine_tunes_under_its_own_name(tmp_path):
     )
     init = json.loads((tmp_path / "ft" / "rl_meta.json").read_text())["initialised_from"]
     assert init["imitation"]["expert_name"] == "turnwalk" and init["num_timesteps"] == 24
+    # a cloning is not continued by PPO as if it were its own run
+    with pytest.raises(ValueError, match="behaviour cloning"):
+        train(fake(tmp_path, "bc-ppo", total_timesteps=16), init_from=tmp_path / "bc-export")
+    with pytest.raises(ValueError, match="behaviour cloning"):
+        train(fake(tmp_path, "bc", total_timesteps=48), resume=True)
     export_policy(tmp_path / "ft", tmp_path / "ft-export")
     assert (
-        json.loads((tmp_path / "ft-export" / "rl_meta.json").read_text())["name"] == "rl-full-bcturnwalk0k-0k"
+        json.loads((tmp_path / "ft-export" / "rl_meta.json").read_text())["name"]
+        == "rl-full-bcturnwalk0k1ep-0k"
     )
 
 
-def test_cli_rejects_bad_counts_in_one_line(tmp_path):
-    run = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "evl_bench.rl.commands",
-            "train-bc",
-            "--out",
-            str(tmp_path),
-            "--held-out",
-            "64",
-        ],
-        capture_output=True,
-        text=True,
-    )
-    assert run.returncode == 2 and "held_out" in run.stderr and "Traceback" not in run.stderr
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--held-out", "64"], "held_out"),
+        (["--expert", "baselines.frontier:Nope"], "Nope"),
+        (["--epochs", "0"], "positive"),
+    ],
+)
+def test_cli_rejects_bad_input_in_one_line(tmp_path, args, message):
+    command = [sys.executable, "-m", "evl_bench.rl.commands", "train-bc", "--out", str(tmp_path), *args]
+    run = subprocess.run(command, capture_output=True, text=True)
+    assert run.returncode == 2 and message in run.stderr and "Traceback" not in run.stderr
+    assert len(run.stderr.strip().splitlines()) == 1 and not (tmp_path / "demos").exists()
 
 
 # -- the real explore env ----------------------------------------------------------------------------

@@ -5,7 +5,7 @@ FixedSteps-v0 val, with each route's first phase (a movement pretraining) counte
     PYTHONPATH=. python benchmarks/analyses/rl_routes.py \
         --route "from scratch=results/rl-training/rl-full-51k" \
         --route "(a) explore 33k=RUN_A:results/rl-training/explore-pilot" \
-        --route "(b) BC frontier=RUN_B:results/rl-training/bc-frontier-16k" \
+        --route "(b) BC frontier=RUN_B:results/rl-training/bc-frontier-pilot" \
         [--val "from scratch=rl-full-51k-sampled,rl-full-29k-sampled"] [--window 20] [--out routes.png]
 
 A route is ``NAME=FULL_RUN[:PRETRAINING]``: FULL_RUN the full-reward run (a ``train-rl`` run folder or
@@ -48,7 +48,12 @@ def pretraining_cost(path: Path) -> tuple[float, int, str]:
         with (path / "bc_curves.csv").open() as f:
             rows = list(csv.DictReader(f))
         train_s = float(rows[-1]["wall_s"]) if rows else 0.0
-        return (float(bc["collect_s"]) + train_s) / 3600, int(bc["demo_steps"]), f"BC of {bc['expert_name']}"
+        collect_s = float(bc.get("collect_s", "nan"))
+        if not collect_s == collect_s:  # NaN: demonstrations written without their wall time
+            raise SystemExit(
+                f"{path}: the demonstrations' wall time is unknown (collect_s); set it in {META_FILE}"
+            )
+        return (collect_s + train_s) / 3600, int(bc["demo_steps"]), f"BC of {bc['expert_name']}"
     df = read_curves(path)
     return float(df["wall_s"].iloc[-1]) / 3600, int(df["timesteps"].iloc[-1]), "PPO on R^exp"
 
@@ -119,7 +124,9 @@ def main() -> None:
     vals: dict[str, list[tuple[float, float, int, str, str]]] = {}
     for text in args.val:
         name, _, agents = text.partition("=")
-        hours0 = routes[name][1] if name in routes else 0.0
+        if name not in routes:
+            raise SystemExit(f"--val {text!r}: {name!r} is none of the routes ({', '.join(routes)})")
+        hours0 = routes[name][1]
         for agent in agents.split(","):
             v, cost = val_mean(agent), export_hours(agent)
             if v is None or cost is None:

@@ -21,6 +21,7 @@ from evl_bench.loader import load_ref
 
 META_FILE = "rl_meta.json"
 LATEST = "latest.zip"
+BEST = "best.zip"  # a cloning run's epoch with the lowest held-out NLL (``evl_bench.rl.imitation``)
 CURVES = "curves.csv"
 BC_CURVES = "bc_curves.csv"  # a behaviour-cloning run's epochs (``evl_bench.rl.imitation``)
 BACKBONE_FILE = "backbone.pt"
@@ -81,15 +82,26 @@ def default_export_name(meta: dict, steps: int) -> str:
         variant += "-" + str(
             getattr(mover, "base_name", None) or getattr(mover, "name", None) or mover.__name__
         )
-    if meta.get("imitation"):  # a behaviour-cloned movement pretraining (``evl_bench.rl.imitation``)
-        variant = f"bc-{meta['imitation']['expert_name']}"
+    bc = meta.get("imitation")
+    if bc:  # a behaviour-cloned movement pretraining (``evl_bench.rl.imitation``): expert, steps, epochs
+        return f"rl-bc-{bc['expert_name']}-{steps // 1000}k" + _epochs_tag(bc, "-")
     init = meta.get("initialised_from") or {}
     while init.get("source_initialised_from"):  # continued from an export: that run's start counts
         init = init["source_initialised_from"]
-    if init.get("variant") == "explore_pretrain":  # fine-tuned from a movement pretraining: its own agent
-        how = f"bc{init['imitation']['expert_name']}" if init.get("imitation") else "explore"
-        variant += f"-{how}{int(init['num_timesteps']) // 1000}k"
+    if str(init.get("how", "")).startswith(TRANSFER):  # fine-tuned from a movement pretraining
+        start = init.get("imitation")
+        how = f"bc{start['expert_name']}" if start else "explore"
+        variant += f"-{how}{int(init['num_timesteps']) // 1000}k" + (_epochs_tag(start, "") if start else "")
     return f"rl-{variant}-{steps // 1000}k"
+
+
+#: How ``init_from_export`` records a movement pretraining's transfer into another variant.
+TRANSFER = "explore_pretrain transfer"
+
+
+def _epochs_tag(bc: dict, sep: str) -> str:
+    """``-8ep`` for a cloning of 8 epochs (two clonings of one demonstration set differ by it)."""
+    return f"{sep}{int(bc['epochs_done'])}ep" if bc.get("epochs_done") is not None else ""
 
 
 def export_policy(

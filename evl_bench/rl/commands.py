@@ -160,22 +160,24 @@ def _train_rl(args: argparse.Namespace) -> None:
 
 
 def _train_bc(args: argparse.Namespace) -> None:
-    from evl_bench.rl.imitation import ImitationConfig, clone, imitation_config
+    import sys
+
+    from evl_bench.loader import LoadError
+    from evl_bench.rl.imitation import CloningError, ImitationConfig, clone, imitation_config
 
     try:
         icfg = ImitationConfig(
             expert=args.expert, episodes=args.episodes, held_out=args.held_out, epochs=args.epochs,
             sequences=args.sequences, learning_rate=args.lr, seed=args.seed,
         )  # fmt: skip
-    except ValueError as e:
-        import sys
-
-        print(f"evl-bench train-bc: {e}", file=sys.stderr)
+        cfg = imitation_config(
+            args.scale, out_dir=args.out_dir, seed=args.seed, max_steps=args.max_steps, n_envs=1, vec_env="dummy"
+        )  # fmt: skip
+        summary = clone(cfg, icfg, resume=args.resume)
+    except (CloningError, LoadError) as e:  # a run that cannot start as asked; finished demos stay
+        print(f"evl-bench train-bc: {str(e).splitlines()[0]}", file=sys.stderr)
         raise SystemExit(2) from None
-    cfg = imitation_config(
-        args.scale, out_dir=args.out_dir, seed=args.seed, max_steps=args.max_steps, n_envs=1, vec_env="dummy"
-    )
-    print(json.dumps(clone(cfg, icfg, resume=args.resume), indent=2))
+    print(json.dumps(summary, indent=2))
 
 
 def _export_rl(args: argparse.Namespace) -> None:

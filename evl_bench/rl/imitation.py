@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import csv
 import json
+import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -38,7 +39,7 @@ from sb3_contrib.common.recurrent.type_aliases import RNNStates
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from evl_bench.loader import load_ref
-from evl_bench.rl.checkpoints import BACKBONE_FILE, BC_CURVES, LATEST, META_FILE
+from evl_bench.rl.checkpoints import BACKBONE_FILE, BC_CURVES, BEST, LATEST, META_FILE
 from evl_bench.rl.features import FeatureExtractor
 from evl_bench.rl.policy import policy_observation_keys
 from evl_bench.rl.train import (
@@ -54,7 +55,12 @@ from evl_bench.rl.train import (
 from evl_bench.rl.variants import get_variant, movement_privileged, next_movement
 
 DEMOS = "demos"
+MANIFEST = "manifest.json"  # what the demonstrations under demos/ were walked with
 VARIANT = "explore_pretrain"
+
+
+class CloningError(ValueError):
+    """A cloning run that cannot start as asked; the message says what to do (the CLI prints it)."""
 
 
 @dataclass
@@ -71,11 +77,11 @@ class ImitationConfig:
 
     def __post_init__(self) -> None:
         if not 0 < self.held_out < self.episodes:
-            raise ValueError(
+            raise CloningError(
                 f"held_out must be in 1..episodes-1 (--held-out below --episodes), got {self.held_out} of {self.episodes}"
             )
         if self.epochs < 1 or self.sequences < 1:
-            raise ValueError("epochs and sequences must be positive")
+            raise CloningError("--epochs and --sequences must be positive")
 
 
 def demo_seed(seed: int, index: int) -> int:
@@ -111,6 +117,18 @@ def collect_demonstrations(cfg: TrainConfig, icfg: ImitationConfig, out: Path) -
     keys = policy_observation_keys(variant.use_phi_img, variant.use_phi_res, variant.use_propagated)
     folder = out / DEMOS
     folder.mkdir(parents=True, exist_ok=True)
+    walked = demo_manifest(cfg, icfg)
+    manifest = folder / MANIFEST
+    if manifest.is_file():
+        old = json.loads(manifest.read_text())
+        if old != walked:
+            diff = {k: (old.get(k), v) for k, v in walked.items() if old.get(k) != v}
+            raise CloningError(
+                f"{folder} holds demonstrations walked with other settings {diff} (old, new): "
+                "use another --out, or the settings they were walked with"
+            )
+    else:
+        manifest.write_text(json.dumps(walked, indent=2, sort_keys=True))
     paths = [folder / f"ep_{i:04d}.npz" for i in range(icfg.episodes)]
     missing = [i for i, p in enumerate(paths) if not p.is_file()]
     if not missing:
@@ -147,6 +165,19 @@ def collect_demonstrations(cfg: TrainConfig, icfg: ImitationConfig, out: Path) -
     return paths
 
 
+def demo_manifest(cfg: TrainConfig, icfg: ImitationConfig) -> dict[str, Any]:
+    """What decides a demonstration: expert, seed, task, env preset and overrides, episode length."""
+    return {
+        "expert": icfg.expert,
+        "seed": icfg.seed,
+        "task_id": cfg.task_id,
+        "env_preset": cfg.env_preset,
+        "env_overrides": cfg.env_overrides,
+        "max_steps": cfg.max_steps,
+        "backbone": str(backbone_path(cfg)),
+    }
+
+
 def load_demo(path: Path) -> dict[str, np.ndarray]:
     with np.load(path) as data:
         return {k: data[k] for k in data.files}
@@ -156,7 +187,11 @@ def sequence_batch(
     policy: Any, demos: list[dict[str, np.ndarray]], gamma: float
 ) -> tuple[dict[str, torch.Tensor], torch.Tensor, torch.Tensor, torch.Tensor, RNNStates]:
     """Whole episodes as one batch of sequences, sequence-major (what sb3's recurrent policy reads):
-    observations, expert actions, discounted returns, episode starts, zero LSTM states."""
+    observations, expert actions, discounted returns, episode starts, zero LSTM states.
+
+    The episode starts are all 0: each sequence is one whole episode from zero LSTM states, so a
+    reset at its first step would change nothing, and sb3-contrib runs all-zero starts through one
+    fused LSTM call instead of a Python loop over the steps (tested equal to stepping the policy)."""
     lengths = {len(d["actions"]) for d in demos}
     if len(lengths) != 1:
         raise ValueError(f"episodes of one batch must have one length, got {sorted(lengths)}")
@@ -170,7 +205,6 @@ def sequence_batch(
     )
     (n_steps,) = lengths
     starts = torch.zeros(len(demos) * n_steps, device=policy.device)
-    starts[::n_steps] = 1.0
     layers, _, hidden = policy.lstm_hidden_state_shape
     zeros = torch.zeros((layers, len(demos), hidden), device=policy.device)
     states = RNNStates((zeros, zeros.clone()), (zeros.clone(), zeros.clone()))
@@ -212,9 +246,14 @@ def clone(
     epoch ``bc_curves.csv`` reached (Adam afresh; ``wall_s`` goes on from its last row), else start
     the student afresh."""
     if not get_variant(cfg.variant).explore_pretrain:
-        raise ValueError(f"behaviour cloning trains the {VARIANT} variant, not {cfg.variant!r}")
+        raise CloningError(f"behaviour cloning trains the {VARIANT} variant, not {cfg.variant!r}")
     torch.set_num_threads(cfg.torch_threads)
     out = Path(cfg.out_dir)
+    if (out / LATEST).is_file() and not (out / BC_CURVES).is_file():
+        raise CloningError(
+            f"{out} has a checkpoint but no {BC_CURVES}: not a train-bc run; use another --out"
+        )
+    _expert_name(icfg.expert)  # a bad reference fails here, before any walk
     out.mkdir(parents=True, exist_ok=True)
     paths = collect_demonstrations(cfg, icfg, out)
     demos = [load_demo(p) for p in paths]
@@ -224,13 +263,14 @@ def clone(
 
     venv = DummyVecEnv([lambda: build_env(cfg)])  # the spaces train-rl's explore_pretrain policy has
     curves = out / BC_CURVES
-    done_epochs, wall_before = 0, 0.0
+    done_epochs, wall_before, rows = 0, 0.0, []
     if resume and (out / LATEST).is_file() and curves.is_file():
         model = RecurrentPPO.load(out / LATEST, env=venv, device=cfg.device)
-        with curves.open() as f:
-            rows = list(csv.DictReader(f))
+        rows = _rows(curves)
         done_epochs, wall_before = len(rows), float(rows[-1]["wall_s"]) if rows else 0.0
     else:
+        if resume:
+            print(f"no cloning checkpoint in {out}; starting the student afresh", file=sys.stderr)
         curves.unlink(missing_ok=True)
         model = make_model(cfg, venv)
     venv.close()
@@ -240,17 +280,19 @@ def clone(
         "expert_name": _expert_name(icfg.expert),
         "demo_steps": demo_steps,
         "collect_s": round(collect_s, 1),
+        "epochs_done": done_epochs,
+        "best_epoch": int(min(rows, key=lambda r: float(r["val_nll"]))["epoch"]) if rows else None,
         "how": "behaviour cloning of the expert's movements (next_move) on the explore env, "
         "whole-episode sequences; value fitted to discounted exploration returns",
     }
     (out / META_FILE).write_text(json.dumps(meta, indent=2, sort_keys=True))
     policy = model.policy
     optimizer = torch.optim.Adam(policy.parameters(), lr=icfg.learning_rate)
-    rng = np.random.default_rng([icfg.seed, done_epochs])
+    best = min((float(r["val_nll"]) for r in rows), default=np.inf)
     t1 = time.perf_counter() - wall_before  # wall_s counts across resumed segments
     for epoch in range(done_epochs, icfg.epochs):
         policy.set_training_mode(True)
-        order = rng.permutation(len(train_demos))
+        order = np.random.default_rng([icfg.seed, epoch]).permutation(len(train_demos))
         nll_sum = 0.0
         for b in range(0, len(order), icfg.sequences):
             nll, vf = bc_losses(policy, [train_demos[i] for i in order[b : b + icfg.sequences]], cfg.gamma)
@@ -272,9 +314,15 @@ def clone(
             "val_accuracy": round(val_acc, 4),
             "wall_s": round(time.perf_counter() - t1, 1),
         }
-        _append_row(curves, row)
         model.num_timesteps = demo_steps
-        model.save(out / LATEST)
+        save_atomic(model, out / LATEST)  # before the row: a row always has its checkpoint
+        if row["val_nll"] < best:  # the epoch with the lowest held-out NLL
+            best = row["val_nll"]
+            save_atomic(model, out / BEST)
+            meta["imitation"]["best_epoch"] = epoch
+        _append_row(curves, row)
+        meta["imitation"]["epochs_done"] = epoch + 1
+        (out / META_FILE).write_text(json.dumps(meta, indent=2, sort_keys=True))
         if verbose:
             print(json.dumps(row), flush=True)
     return {
@@ -286,6 +334,18 @@ def clone(
         "curves": str(curves),
         "backbone": str(out / BACKBONE_FILE) if (out / BACKBONE_FILE).is_file() else None,
     }
+
+
+def save_atomic(model: RecurrentPPO, path: Path) -> None:
+    """``model.save(path)`` through a temporary file, so that a kill never leaves half a checkpoint."""
+    tmp = path.with_name(path.stem + ".tmp.zip")
+    model.save(tmp)
+    tmp.replace(path)
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with path.open() as f:
+        return list(csv.DictReader(f))
 
 
 def _expert_name(ref: str) -> str:

@@ -45,6 +45,7 @@ from evl_bench.rl.checkpoints import (
     CURVES,
     LATEST,
     META_FILE,
+    TRANSFER,
     count_episodes,
     last_wall_s,
     locate_checkpoint,
@@ -356,6 +357,11 @@ def init_from_export(
         "variant": source,
         "num_timesteps": int(data["num_timesteps"]),
     }
+    if source == cfg.variant and meta.get("imitation"):
+        raise ValueError(
+            f"{export_dir} is a behaviour cloning (train-bc): continue it with train-bc --resume, or "
+            "start another variant from it (e.g. --variant full --init-from it)"
+        )
     if source == cfg.variant:
         model.policy.load_state_dict({k: v.float() for k, v in state.items()})
         model.num_timesteps = int(data["num_timesteps"])
@@ -374,10 +380,11 @@ def init_from_export(
     biases = load_pretrained(model.policy, state, rates)
     if meta.get("imitation"):  # behaviour-cloned (route (b)), not PPO on R^exp
         done["imitation"] = {
-            k: meta["imitation"][k] for k in ("expert", "expert_name", "demo_steps", "episodes")
+            k: meta["imitation"].get(k)
+            for k in ("expert", "expert_name", "demo_steps", "episodes", "epochs_done")
         }
     return done | {
-        "how": "explore_pretrain transfer: network and movement logits copied, perception rows zero weight",
+        "how": f"{TRANSFER}: network and movement logits copied, perception rows zero weight",
         "perception_rates": {str(k): rates[k] for k in biases},
         "perception_biases": {str(k): round(b, 6) for k, b in biases.items()},
     }
@@ -408,6 +415,11 @@ def train(
     venv = make_vec_env(cfg)
     latest = out / LATEST
     if resume and latest.exists():
+        if "imitation" in json.loads((out / META_FILE).read_text()):
+            raise ValueError(
+                f"{out} is a behaviour cloning (train-bc): continue it with train-bc --resume, or start "
+                "a run in another folder from it with --init-from"
+            )
         old = json.loads((out / META_FILE).read_text())["config"]
         if old["variant"] != cfg.variant:
             raise ValueError(f"{out} holds variant {old['variant']!r}, asked to resume {cfg.variant!r}")
