@@ -145,13 +145,14 @@ def plot(routes, vals, window: int, out: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), sharex=True)
     for (name, (df, hours0, _s, _h)), colour in zip(
         routes.items(), plt.rcParams["axes.prop_cycle"].by_key()["color"], strict=False
     ):
         for ax, col in zip(axes[:2], ("miou", "n_annotate"), strict=True):
             ax.plot(df["hours"], df[col].rolling(window, min_periods=1).mean(), color=colour, label=name)
-            ax.axvline(hours0, color=colour, lw=0.6, ls=":")
+            if hours0 > 0:
+                ax.axvline(hours0, color=colour, lw=0.6, ls=":")
         for h, m, n, where, agent in vals.get(name, []):
             axes[2].scatter([h], [m], color=colour, marker="o" if where == "results" else "x")
             axes[2].annotate(f"{agent.removesuffix('-sampled')} ({n})", (h, m), fontsize=7)
