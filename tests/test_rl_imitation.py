@@ -101,6 +101,9 @@ def test_cloning_learns_the_experts_sequence_and_resumes(tmp_path):
     assert meta["imitation"]["epochs_done"] == 10
     best = min(range(10), key=lambda e: float(rows[e]["val_nll"]))
     assert meta["imitation"]["best_epoch"] == best and (tmp_path / "bc" / "best.zip").is_file()
+    export_policy(tmp_path / "bc" / "best.zip", tmp_path / "bc-best")  # named by the epochs it had
+    name = json.loads((tmp_path / "bc-best" / "rl_meta.json").read_text())["name"]
+    assert name == f"rl-bc-turnwalk-0k-{best + 1}ep"
     # resuming at the epoch reached trains no further and keeps the demonstrations; two more epochs
     # go on from there, their wall time counted on from the last row's
     again = clone(cfg, icfg, resume=True, verbose=False)

@@ -73,8 +73,8 @@ def default_export_name(meta: dict, steps: int) -> str:
     (``rl-learnt-perception-space-filler-51k``), as one trained on bounce's path is another agent, and
     one fine-tuned from a movement pretraining names that pretraining's steps (``rl-full-explore60k-20k``:
     its own step count starts at 0, so it must not share ``rl-full-20k`` with the original run). A
-    behaviour-cloned pretraining is ``rl-bc-<expert>-<k demonstration steps>k`` and its fine-tunings
-    ``rl-full-bc<expert><k>k-<k>k``."""
+    behaviour-cloned pretraining is ``rl-bc-<expert>-<k demonstration steps>k-<epochs>ep`` and its
+    fine-tunings ``rl-full-bc<expert><k>k<epochs>ep-<k>k``."""
     variant = meta["variant"]["name"].replace("_", "-")
     ref = meta["config"].get("movement_policy") if meta["variant"].get("fixed_movement") else None
     if ref:
@@ -132,6 +132,9 @@ def export_policy(
         out / POLICY_FILE, data={k: v for k, v in data.items() if k in keep}, params={"policy": policy}
     )
     meta = json.loads((run / META_FILE).read_text())
+    bc = meta.get("imitation")
+    if bc and zip_path.name == BEST:  # a cloning's best epoch, not its last: named by its own epochs
+        meta["imitation"] = {**bc, "epochs_done": int(bc["best_epoch"]) + 1, "exported": BEST}
     steps = int(data.get("num_timesteps", 0))
     meta["exported_from"] = {"checkpoint": zip_path.name, "num_timesteps": steps}
     meta["name"] = name or default_export_name(meta, steps)
