@@ -5,6 +5,9 @@
 - ``make_record``: a valid, finished ``EpisodeRecord`` of ``evl/FixedSteps-v0`` val, any field
   overridden by keyword (``make_record(3, agent="bounce", task_hash=h)``); it passes the record-level
   cheap checks (``evl_bench.scoring.checks``: metrics and counts equal the curve's last point).
+- ``rl_test_backbone``: the RL tests' F_t backbone, an untrained default-arch one (``random_backbone``,
+  made once per session from seed 0), set as ``$EVL_RL_BACKBONE``, with one torch thread (the RL test
+  modules use it for every test: ``pytestmark = pytest.mark.usefixtures("rl_test_backbone")``).
 
 ``tests/`` and ``tests/plugins/`` go on ``sys.path`` here, once: the fake environments (``fake_env``,
 ``rl_fake_env``) and the test plugins are imported by name, also by the runner's worker processes.
@@ -78,3 +81,24 @@ def _record(episode: int = 0, **fields: Any) -> EpisodeRecord:
 def make_record() -> Callable[..., EpisodeRecord]:
     """``make_record(episode=0, **fields)`` -> an ok EpisodeRecord (see the module docstring)."""
     return _record
+
+
+@pytest.fixture(scope="session")
+def random_backbone(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """An untrained default-arch F_t backbone file (the tests do not depend on the shipped weights)."""
+    import torch
+
+    from evl_bench.rl import features as feat
+
+    torch.manual_seed(0)
+    return feat.save_backbone(feat.ResNetBackbone(), tmp_path_factory.mktemp("bb") / "random.pt")
+
+
+@pytest.fixture
+def rl_test_backbone(monkeypatch: pytest.MonkeyPatch, random_backbone: Path) -> Path:
+    """One torch thread and ``random_backbone`` as the default F_t backbone, for one test."""
+    import torch
+
+    torch.set_num_threads(1)
+    monkeypatch.setenv("EVL_RL_BACKBONE", str(random_backbone))
+    return random_backbone

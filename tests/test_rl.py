@@ -32,17 +32,7 @@ class ForwardOnly:
         return 0
 
 
-@pytest.fixture(scope="session")
-def random_backbone(tmp_path_factory):
-    """An untrained default-arch backbone file (the tests do not depend on the shipped weights)."""
-    torch.manual_seed(0)
-    return feat.save_backbone(feat.ResNetBackbone(), tmp_path_factory.mktemp("bb") / "random.pt")
-
-
-@pytest.fixture(autouse=True)
-def _threads_and_test_backbone(monkeypatch, random_backbone):
-    torch.set_num_threads(1)
-    monkeypatch.setenv("EVL_RL_BACKBONE", str(random_backbone))
+pytestmark = pytest.mark.usefixtures("rl_test_backbone")
 
 
 def tiny(tmp_path, **changes):

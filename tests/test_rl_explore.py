@@ -17,7 +17,6 @@ import evl_bench.env as evl
 from evl_bench.actions import ANNOTATE, COLLECT, NUM_MOVES
 from evl_bench.env.explore import ExploreEnv
 from evl_bench.env.explore import make as make_explore
-from evl_bench.rl import features as feat
 from evl_bench.rl.agent import RLAgent
 from evl_bench.rl.checkpoints import export_policy, load_policy
 from evl_bench.rl.train import (
@@ -43,16 +42,7 @@ FAKE = "tests.rl_fake_env:make"
 TASK = "evl/TinyFixedSteps-v0"
 
 
-@pytest.fixture(scope="module")
-def random_backbone(tmp_path_factory):
-    torch.manual_seed(0)
-    return feat.save_backbone(feat.ResNetBackbone(), tmp_path_factory.mktemp("bb") / "random.pt")
-
-
-@pytest.fixture(autouse=True)
-def _threads_and_test_backbone(monkeypatch, random_backbone):
-    torch.set_num_threads(1)
-    monkeypatch.setenv("EVL_RL_BACKBONE", str(random_backbone))
+pytestmark = pytest.mark.usefixtures("rl_test_backbone")
 
 
 def fake(tmp_path, name, **changes):

@@ -15,7 +15,6 @@ import torch
 
 from evl_bench.actions import MOVE_FORWARD as FORWARD
 from evl_bench.actions import NUM_MOVES, ROTATE_LEFT
-from evl_bench.rl import features as feat
 from evl_bench.rl.checkpoints import export_policy, load_policy
 from evl_bench.rl.imitation import (
     CloningError,
@@ -53,12 +52,12 @@ class TurnThenWalk:
 EXPERT = "tests.test_rl_imitation:TurnThenWalk"
 
 
+pytestmark = pytest.mark.usefixtures("rl_test_backbone")
+
+
 @pytest.fixture(autouse=True)
-def _threads_and_test_backbone(monkeypatch, tmp_path_factory):
-    torch.set_num_threads(1)
+def _seeded() -> None:
     torch.manual_seed(0)
-    path = feat.save_backbone(feat.ResNetBackbone(), tmp_path_factory.mktemp("bb") / "random.pt")
-    monkeypatch.setenv("EVL_RL_BACKBONE", str(path))
 
 
 def fake(tmp_path, name, **changes):

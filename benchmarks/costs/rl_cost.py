@@ -23,9 +23,31 @@ import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
 from evl_bench.rl.features import FeatureExtractor
-from evl_bench.rl.train import SCALES, make_config, make_model, make_vec_env
+from evl_bench.rl.train import SCALES, TrainConfig, make_config, make_model, make_vec_env
 
 PERCEPTION = (5, 6)
+
+
+def timed_rollout(cfg: TrainConfig, steps: int) -> tuple[float, list[tuple[int, float, float, dict | None]]]:
+    """A fresh training env of ``cfg`` driven ``steps`` steps by its untrained policy, sampling: the
+    reset's seconds and, per step, (action, policy seconds, env seconds, the info of an episode's last
+    step or None)."""
+    venv = make_vec_env(cfg)
+    model = make_model(cfg, venv)
+    t = time.perf_counter()
+    obs = venv.reset()
+    reset_s = time.perf_counter() - t
+    state, start = None, np.ones(1, bool)
+    rows: list[tuple[int, float, float, dict | None]] = []
+    for _ in range(steps):
+        t = time.perf_counter()
+        action, state = model.predict(obs, state=state, episode_start=start, deterministic=False)
+        policy_s = time.perf_counter() - t
+        t = time.perf_counter()
+        obs, _, start, infos = venv.step(action)
+        rows.append((int(action[0]), policy_s, time.perf_counter() - t, infos[0] if start[0] else None))
+    venv.close()
+    return reset_s, rows
 
 
 def env_rate(task: str, preset: str, steps: int, seed: int) -> dict:
@@ -33,26 +55,15 @@ def env_rate(task: str, preset: str, steps: int, seed: int) -> dict:
     cfg = make_config(
         "cpu", task_id=task, env_preset=preset, n_envs=1, vec_env="dummy", seed=seed, device="cpu"
     )
-    venv = make_vec_env(cfg)
-    model = make_model(cfg, venv)
-    t = time.perf_counter()
-    obs = venv.reset()
-    reset_s = time.perf_counter() - t
-    state, start = None, np.ones(1, bool)
+    reset_s, rows = timed_rollout(cfg, steps)
     times: dict[str, list[float]] = {"move": [], "perception": []}
     policy_s, timing = 0.0, {}
-    for _ in range(steps):
-        t = time.perf_counter()
-        action, state = model.predict(obs, state=state, episode_start=start, deterministic=False)
-        policy_s += time.perf_counter() - t
-        t = time.perf_counter()
-        obs, _, done, infos = venv.step(action)
-        times["perception" if int(action[0]) in PERCEPTION else "move"].append(time.perf_counter() - t)
-        start = done
-        if done[0]:
-            summary = infos[0].get("episode_summary")
+    for action, policy_step_s, env_step_s, last in rows:
+        policy_s += policy_step_s
+        times["perception" if action in PERCEPTION else "move"].append(env_step_s)
+        if last is not None:
+            summary = last.get("episode_summary")
             timing = summary.timing if summary is not None else {}
-    venv.close()
     env_s = sum(map(sum, times.values()))
     return {
         "steps": steps,

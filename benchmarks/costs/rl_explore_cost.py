@@ -20,37 +20,28 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
+import sys
+from pathlib import Path
 
-import numpy as np
-import torch
+sys.path.insert(0, str(Path(__file__).parent))
 
-from evl_bench.rl.train import make_config, make_model, make_vec_env
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from rl_cost import PERCEPTION, timed_rollout  # noqa: E402
 
-PERCEPTION = (5, 6)
+from evl_bench.rl.train import make_config  # noqa: E402
+
 EPISODE = 256
 
 
 def block(variant: str, steps: int, seed: int) -> dict:
     """One fresh training-env episode of ``steps`` steps with an untrained ``variant`` policy sampling."""
     cfg = make_config("cpu", variant=variant, n_envs=1, vec_env="dummy", seed=seed, device="cpu")
-    venv = make_vec_env(cfg)
-    model = make_model(cfg, venv)
-    t = time.perf_counter()
-    obs = venv.reset()
-    reset_s = time.perf_counter() - t
-    state, start = None, np.ones(1, bool)
+    reset_s, rows = timed_rollout(cfg, steps)
     move, perception, policy = [], [], []
-    for _ in range(steps):
-        t = time.perf_counter()
-        action, state = model.predict(obs, state=state, episode_start=start, deterministic=False)
-        policy.append(time.perf_counter() - t)
-        t = time.perf_counter()
-        obs, _, start, _ = venv.step(action)
-        (perception if variant != "explore_pretrain" and int(action[0]) in PERCEPTION else move).append(
-            time.perf_counter() - t
-        )
-    venv.close()
+    for action, policy_s, env_s, _ in rows:
+        policy.append(policy_s)
+        (perception if variant != "explore_pretrain" and action in PERCEPTION else move).append(env_s)
     return {
         "variant": variant,
         "reset_s": round(reset_s, 2),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -15,7 +16,7 @@ from evl_bench.env.episode import Body, Episode
 from evl_bench.env.summary import EpisodeSummary
 from evl_bench.env.tasks import EpisodeTable, TaskSpec, get_task
 from evl_bench.env.view import map_panel, side_by_side
-from evl_bench.perception.presets import get_preset
+from evl_bench.perception.presets import PerceptionPreset, get_preset
 from evl_bench.taxonomy import NUM_CLASSES
 from evl_bench.world.geometry import CameraConfig, Pose2D
 from evl_bench.world.navigation import NavGrid
@@ -85,6 +86,50 @@ def check_observation_keys(keys: Iterable[str] | None) -> frozenset[str]:
     return keys
 
 
+@dataclass(frozen=True)
+class EnvSetup:
+    """What an env of a task builds from its arguments, checked: the task's env and the training-only
+    explore env (``evl_bench.env.explore``) alike."""
+
+    task: TaskSpec
+    preset: PerceptionPreset
+    camera: CameraConfig
+    privileged: frozenset[str]
+    feature_extractor: Callable[[np.ndarray], np.ndarray] | None
+    observation_keys: frozenset[str]
+
+
+def env_setup(
+    task: TaskSpec | str,
+    privileged: Iterable[str],
+    features: bool,
+    feature_extractor: Callable[[np.ndarray], np.ndarray] | None,
+    observation_keys: Iterable[str] | None,
+    overrides: dict[str, Any],
+) -> EnvSetup:
+    """The task (a registered id or a spec, ``overrides`` applied), its preset and camera, and the
+    checked privileged information, F_t extractor and observation keys; ValueError on bad ones."""
+    spec = get_task(task) if isinstance(task, str) else task
+    if overrides:
+        spec = spec.replace(**overrides)
+    privileged = frozenset(privileged)
+    if privileged - PRIVILEGED:
+        raise ValueError(
+            f"unknown privileged information {sorted(privileged - PRIVILEGED)}; choose from {sorted(PRIVILEGED)}"
+        )
+    if features and feature_extractor is None:
+        raise ValueError("features=True needs a feature_extractor")
+    preset = get_preset(spec.preset)
+    return EnvSetup(
+        task=spec,
+        preset=preset,
+        camera=CameraConfig(width=preset.image_size, height=preset.image_size),
+        privileged=privileged,
+        feature_extractor=feature_extractor if features else None,
+        observation_keys=check_observation_keys(observation_keys),
+    )
+
+
 #: Frames per second of a video of an episode (``RecordVideo``): four actions a second.
 RENDER_FPS = 4
 RENDER_MODES = ("rgb_array",)
@@ -129,20 +174,10 @@ class EVALEnv(gym.Env):
         challenge: EpisodeTable | None = None,
         **overrides: Any,
     ) -> None:
-        self.task = get_task(task) if isinstance(task, str) else task
-        if overrides:
-            self.task = self.task.replace(**overrides)
-        self.privileged = frozenset(privileged)
-        if self.privileged - PRIVILEGED:
-            raise ValueError(
-                f"unknown privileged information {sorted(self.privileged - PRIVILEGED)}; choose from {sorted(PRIVILEGED)}"
-            )
-        if features and feature_extractor is None:
-            raise ValueError("features=True needs a feature_extractor")
-        self.feature_extractor = feature_extractor if features else None
-        self.observation_keys = check_observation_keys(observation_keys)
-        preset = get_preset(self.task.preset)
-        self.camera = CameraConfig(width=preset.image_size, height=preset.image_size)
+        setup = env_setup(task, privileged, features, feature_extractor, observation_keys, overrides)
+        self.task, self.camera, self.privileged = setup.task, setup.camera, setup.privileged
+        self.feature_extractor, self.observation_keys = setup.feature_extractor, setup.observation_keys
+        preset = setup.preset
         self.observation_space = observation_space(
             self.camera, self.privileged, self.feature_extractor, self.observation_keys
         )

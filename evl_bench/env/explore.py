@@ -28,10 +28,9 @@ import numpy as np
 from gymnasium import spaces
 
 from evl_bench.actions import MOVEMENT_ACTIONS, NUM_MOVES, check_action
-from evl_bench.env.actions import PRIVILEGED
 from evl_bench.env.core import (
     camera_info,
-    check_observation_keys,
+    env_setup,
     observation_of,
     observation_space,
     privileged_reset_info,
@@ -39,10 +38,8 @@ from evl_bench.env.core import (
 from evl_bench.env.episode import Body, HouseWorld, Timer, episode_address, exploration_term, move_body
 from evl_bench.env.reference import episode_start
 from evl_bench.env.tasks import TaskSpec, get_task
-from evl_bench.perception.presets import get_preset
 from evl_bench.perception.propagation import unknown_fraction
 from evl_bench.taxonomy import UNKNOWN
-from evl_bench.world.geometry import CameraConfig
 
 
 class ExploreEnv(gym.Env):
@@ -70,18 +67,9 @@ class ExploreEnv(gym.Env):
             raise ValueError(
                 "the explore env's only reward is the exploration reward: exploration_reward=False"
             )
-        self.task = get_task(task) if isinstance(task, str) else task
-        if overrides:
-            self.task = self.task.replace(**overrides)
-        self.privileged = frozenset(privileged)
-        if self.privileged - PRIVILEGED:
-            raise ValueError(f"unknown privileged information {sorted(self.privileged - PRIVILEGED)}")
-        if features and feature_extractor is None:
-            raise ValueError("features=True needs a feature_extractor")
-        self.feature_extractor = feature_extractor if features else None
-        self.observation_keys = check_observation_keys(observation_keys)
-        preset = get_preset(self.task.preset)
-        self.camera = CameraConfig(width=preset.image_size, height=preset.image_size)
+        setup = env_setup(task, privileged, features, feature_extractor, observation_keys, overrides)
+        self.task, self.camera, self.privileged = setup.task, setup.camera, setup.privileged
+        self.feature_extractor, self.observation_keys = setup.feature_extractor, setup.observation_keys
         space = observation_space(self.camera, self.privileged, self.feature_extractor, self.observation_keys)
         if "segmentation" in space.spaces:  # no network: S_t is all UNKNOWN (255)
             space.spaces["segmentation"] = spaces.Box(
