@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import json
+import shutil
 import subprocess
 import sys
 
@@ -17,8 +18,10 @@ import evl_bench.env as evl
 from evl_bench.actions import ANNOTATE, COLLECT, NUM_MOVES
 from evl_bench.env.explore import ExploreEnv
 from evl_bench.env.explore import make as make_explore
+from evl_bench.loader import load_ref
 from evl_bench.rl.agent import RLAgent
 from evl_bench.rl.checkpoints import export_policy, load_policy
+from evl_bench.rl.mover import PretrainedMover, keep_mover, policy_digest
 from evl_bench.rl.train import (
     EXPLORE_ENV_FACTORY,
     TASK_ENV_FACTORY,
@@ -118,7 +121,7 @@ def test_transfer_rejects_another_network_and_other_sources(tmp_path):
     train(fake(tmp_path, "pre", variant="explore_pretrain", total_timesteps=32))
     with pytest.raises(ValueError, match="differ in parameters|shape"):
         train(fake(tmp_path, "bad", variant="no_phi_res"), init_from=tmp_path / "pre")
-    with pytest.raises(ValueError, match="movement pretraining"):
+    with pytest.raises(ValueError, match="only on its path"):  # another path than the pretraining's
         mp = "tests.test_rl:ForwardOnly"
         cfg = fake(tmp_path, "lp", variant="learnt_perception", movement_policy=mp)
         train(cfg, init_from=tmp_path / "pre")
@@ -128,6 +131,99 @@ def test_transfer_rejects_another_network_and_other_sources(tmp_path):
     state = {"action_net.weight": torch.zeros(7, 4), "action_net.bias": torch.zeros(7)}
     with pytest.raises(ValueError, match="head"):
         transfer_state(state, state, {5: 0.0, 6: 0.0})
+
+
+# -- the frozen-movement form: learnt perception on the pretraining's own path ------------------------
+def test_learnt_perception_on_the_pretrainings_path(tmp_path):
+    """Phase 2 learns move-on / Annotate / Collect while the frozen pretraining makes every movement;
+    the run and its exports carry that pretraining (``movement/``), and the agent plays from an export."""
+    train(fake(tmp_path, "pre", variant="explore_pretrain", total_timesteps=64))
+    export_policy(tmp_path / "pre", tmp_path / "pre-export")
+    pre = load_policy(tmp_path / "pre-export" / "policy.zip")
+    mp = str(tmp_path / "pre-export")
+    # the first weights, before any training: every tensor but the head; the head at the given rates
+    cfg = fake(tmp_path, "lp0", variant="learnt_perception", movement_policy=mp)
+    keep_mover(mp, tmp_path / "lp0")
+    model = make_model(cfg, make_vec_env(cfg))
+    done = init_from_export(model, tmp_path / "pre-export", cfg, tmp_path / "lp0")
+    assert set(done["perception_rates"]) == {str(ANNOTATE), str(COLLECT)}
+    lp = model.policy
+    lp.set_training_mode(False)
+    assert lp.action_space.n == 3
+    rng = np.random.default_rng(0)
+    zero = reference_observation(lp.observation_space)
+    seen = {
+        k: (rng.integers(0, 40, v.shape) if k != "features" else rng.normal(size=v.shape)).astype(v.dtype)
+        for k, v in zero.items()
+    }
+    rates = BOUNCE_VAL_RATES
+    for obs in (zero, seen):  # the same rates whatever the observation (zero head weights)
+        np.testing.assert_allclose(
+            action_probabilities(lp, obs),
+            [1 - rates[ANNOTATE] - rates[COLLECT], rates[ANNOTATE], rates[COLLECT]],
+            rtol=0,
+            atol=1e-6,
+        )
+    for key in ("value_net.weight", "lstm_actor.weight_hh_l0", "mlp_extractor.policy_net.0.weight"):
+        if key in pre.state_dict():
+            assert torch.equal(lp.state_dict()[key], pre.state_dict()[key])
+    # training: the run keeps its mover; its export is a whole agent named by the pretraining's steps
+    summary = train(fake(tmp_path, "lp", variant="learnt_perception", movement_policy=mp, total_timesteps=32),
+                    init_from=tmp_path / "pre-export")  # fmt: skip
+    assert summary["timesteps"] == 32
+    kept = json.loads((tmp_path / "lp" / "movement" / "rl_meta.json").read_text())
+    assert kept["kept_digest"] == policy_digest(tmp_path / "pre" / "latest.zip")  # float32 run = its export
+    assert (
+        kept["kept_from"] == str((tmp_path / "pre-export").resolve()) and kept["variant"]["explore_pretrain"]
+    )
+    export_policy(tmp_path / "lp", tmp_path / "lp-export")
+    meta = json.loads((tmp_path / "lp-export" / "rl_meta.json").read_text())
+    assert meta["name"] == "rl-learnt-perception-explore0k-0k"
+    assert (tmp_path / "lp-export" / "movement" / "policy.zip").is_file()
+    # a resumed run with another pretraining is refused (it keeps the movements it learnt on)
+    train(fake(tmp_path, "pre-b", variant="explore_pretrain", total_timesteps=32))
+    with pytest.raises(ValueError, match="follows the movement pretraining"):
+        train(fake(tmp_path, "lp", variant="learnt_perception", movement_policy=str(tmp_path / "pre-b"),
+                   total_timesteps=64), resume=True)  # fmt: skip
+    # the export plays, from anywhere: its movements are the kept pretraining's
+    moved = tmp_path / "elsewhere"
+    shutil.copytree(tmp_path / "lp-export", moved)
+    shutil.rmtree(tmp_path / "pre-export")
+    agent = RLAgent(moved, deterministic=False)
+    assert agent.name == "rl-learnt-perception-explore0k-0k-sampled" and agent.privileged == frozenset()
+    env = load_ref(FAKE)(image_size=32, max_steps=24)
+    obs, info = env.reset(seed=0)
+    torch.manual_seed(0)
+    agent.reset(obs, info)
+    actions = []
+    for _ in range(24):
+        a = agent.act(obs)
+        actions.append(a)
+        obs, _, terminated, truncated, _ = env.step(a)
+        if terminated or truncated:
+            break
+    assert actions and all(0 <= a < 7 for a in actions)
+
+
+def test_the_pretrained_mover_sees_what_its_pretraining_saw(tmp_path):
+    """S_t masked to unknown (no network in the explore env), F_t from its own backbone, and the
+    movements of its policy on that observation; a policy of another variant is refused."""
+    train(fake(tmp_path, "pre", variant="explore_pretrain", total_timesteps=32))
+    mover = PretrainedMover(tmp_path / "pre", deterministic=True)
+    assert mover.base_name == "explore0k"
+    rng = np.random.default_rng(1)
+    env = load_ref(FAKE)(image_size=32, max_steps=8, features=True, feature_extractor=mover.features)
+    obs, info = env.reset(seed=0)
+    obs["segmentation"] = rng.integers(0, 40, obs["segmentation"].shape).astype(np.uint8)
+    seen = mover.policy_observation(obs)
+    assert (seen["segmentation"] == UNKNOWN).all() and set(seen) == set(mover.keys)
+    np.testing.assert_array_equal(seen["propagated"], obs["propagated"])
+    mover.reset(obs, info)
+    want, _ = mover.policy.predict(seen, state=None, episode_start=np.array([True]), deterministic=True)
+    assert mover.next_move(obs) == int(np.asarray(want).reshape(-1)[0])
+    train(fake(tmp_path, "full", total_timesteps=32))
+    with pytest.raises(ValueError, match="not a movement pretraining"):
+        PretrainedMover(tmp_path / "full")
 
 
 def test_perception_biases_solve_for_the_rates():

@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from evl_bench.loader import load_ref
 from evl_bench.rl.checkpoints import META_FILE, load_policy, locate_checkpoint
 from evl_bench.rl.features import FeatureExtractor
+from evl_bench.rl.mover import load_movement_policy
 from evl_bench.rl.policy import as_numpy_action
 from evl_bench.rl.variants import ActionAdapter, MovementPolicy, Variant, movement_privileged
 
@@ -56,9 +56,8 @@ class RLAgent:
         self.deterministic = deterministic
         self.policy = load_policy(zip_path, device=device)
         self.keys = tuple(self.policy.observation_space.spaces)
-        if movement_policy is None and self.variant.fixed_movement:
-            ref = meta["config"].get("movement_policy")
-            movement_policy = load_ref(ref, f"the movement policy {ref!r}")() if ref else None
+        if movement_policy is None and self.variant.fixed_movement:  # the path it learnt on (its own copy)
+            movement_policy = load_movement_policy(meta["config"].get("movement_policy"), run, device=device)
         self.adapter = ActionAdapter(self.variant, movement_policy)
         self.privileged = movement_privileged(movement_policy)  # learnt_perception on a privileged path
         self.features: FeatureExtractor | None = None

@@ -13,11 +13,11 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
 from pathlib import Path
 from typing import Any, cast
 
 from evl_bench.agents.base import valid_name
-from evl_bench.loader import load_ref
 
 META_FILE = "rl_meta.json"
 LATEST = "latest.zip"
@@ -25,6 +25,7 @@ BEST = "best.zip"  # a cloning run's epoch with the lowest held-out NLL (``evl_b
 CURVES = "curves.csv"
 BC_CURVES = "bc_curves.csv"  # a behaviour-cloning run's epochs (``evl_bench.rl.imitation``)
 BACKBONE_FILE = "backbone.pt"
+MOVER_DIR = "movement"  # a learnt_perception run's pretrained movement policy (``evl_bench.rl.mover``)
 POLICY_FILE = "policy.zip"  # an exported, policy-only checkpoint (``export_policy``)
 
 
@@ -68,27 +69,27 @@ def load_policy(zip_path: str | Path, device: str = "cpu"):
     return policy
 
 
-def default_export_name(meta: dict, steps: int) -> str:
+def default_export_name(meta: dict, steps: int, run: Path | None = None) -> str:
     """``rl-<variant>-<k steps>k``; a ``learnt_perception`` policy also names the path it learnt on
     (``rl-learnt-perception-space-filler-51k``), as one trained on bounce's path is another agent, and
     one fine-tuned from a movement pretraining names that pretraining's steps (``rl-full-explore60k-20k``:
-    its own step count starts at 0, so it must not share ``rl-full-20k`` with the original run). A
+    its own step count starts at 0, so it must not share ``rl-full-20k`` with the original run); one on
+    a movement pretraining's path (kept in ``run/movement``) ``rl-learnt-perception-explore33k-<k>k``. A
     behaviour-cloned pretraining is ``rl-bc-<expert>-<k demonstration steps>k-<epochs>ep`` and its
     fine-tunings ``rl-full-bc<expert><k>k<epochs>ep-<k>k``."""
     variant = meta["variant"]["name"].replace("_", "-")
     ref = meta["config"].get("movement_policy") if meta["variant"].get("fixed_movement") else None
     if ref:
-        mover = load_ref(ref, f"the movement policy {ref!r}")
-        variant += "-" + str(
-            getattr(mover, "base_name", None) or getattr(mover, "name", None) or mover.__name__
-        )
+        from evl_bench.rl.mover import movement_name
+
+        variant += "-" + movement_name(ref, run)
     bc = meta.get("imitation")
     if bc:  # a behaviour-cloned movement pretraining (``evl_bench.rl.imitation``): expert, steps, epochs
         return f"rl-bc-{bc['expert_name']}-{steps // 1000}k" + _epochs_tag(bc, "-")
     init = meta.get("initialised_from") or {}
     while init.get("source_initialised_from"):  # continued from an export: that run's start counts
         init = init["source_initialised_from"]
-    if str(init.get("how", "")).startswith(TRANSFER):  # fine-tuned from a movement pretraining
+    if str(init.get("how", "")).startswith(TRANSFER) and not ref:  # fine-tuned from a movement pretraining
         start = init.get("imitation")
         how = f"bc{start['expert_name']}" if start else "explore"
         variant += f"-{how}{int(init['num_timesteps']) // 1000}k" + (_epochs_tag(start, "") if start else "")
@@ -137,7 +138,7 @@ def export_policy(
         meta["imitation"] = {**bc, "epochs_done": int(bc["best_epoch"]) + 1, "exported": BEST}
     steps = int(data.get("num_timesteps", 0))
     meta["exported_from"] = {"checkpoint": zip_path.name, "num_timesteps": steps}
-    meta["name"] = name or default_export_name(meta, steps)
+    meta["name"] = name or default_export_name(meta, steps, run)
     if not valid_name(meta["name"]):
         raise ValueError(f"agent name {meta['name']!r}: use letters, digits, '.', '_' or '-'")
     (out / META_FILE).write_text(json.dumps(meta, indent=2, sort_keys=True))
@@ -145,6 +146,9 @@ def export_policy(
         if (run / file).is_file():
             (out / file).write_bytes((run / file).read_bytes())
     truncate_curves(out / CURVES, steps)  # only the episodes this policy was trained on
+    mover = run / MOVER_DIR  # a learnt_perception agent's pretrained movements go with it
+    if (mover / POLICY_FILE).is_file() and mover.resolve() != (out / MOVER_DIR).resolve():
+        shutil.copytree(mover, out / MOVER_DIR, dirs_exist_ok=True)
     return out / POLICY_FILE
 
 

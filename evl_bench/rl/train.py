@@ -53,8 +53,9 @@ from evl_bench.rl.checkpoints import (
     truncate_curves,
 )
 from evl_bench.rl.features import FeatureExtractor, default_backbone_path
+from evl_bench.rl.mover import is_pretrained_ref, keep_mover, load_movement_policy
 from evl_bench.rl.policy import policy_kwargs, policy_observation_keys
-from evl_bench.rl.transfer import BOUNCE_VAL_RATES, load_pretrained
+from evl_bench.rl.transfer import BOUNCE_VAL_RATES, load_pretrained, load_pretrained_perception
 from evl_bench.rl.variants import (
     ActionAdapter,
     AdaptedActions,
@@ -203,9 +204,7 @@ def build_env(cfg: TrainConfig) -> gym.Env:
             backbone_path(cfg), device=str(get_device(cfg.device))
         )
     movement = (
-        load_ref(cfg.movement_policy, "the movement policy")()
-        if variant.fixed_movement and cfg.movement_policy
-        else None
+        load_movement_policy(cfg.movement_policy, Path(cfg.out_dir)) if variant.fixed_movement else None
     )
     privileged = movement_privileged(movement)
     if privileged:  # the movement policy's (the space filler's floor plan); the policy never sees it
@@ -373,11 +372,15 @@ def init_from_export(
     if not get_variant(source).explore_pretrain:
         raise ValueError(f"{export_dir} holds variant {source!r}, not {cfg.variant!r} (nor explore_pretrain)")
     target = get_variant(cfg.variant)
-    if target.fixed_movement or target.explore_pretrain:
-        raise ValueError(
-            f"variant {cfg.variant!r} cannot start from a movement pretraining (its actions are not the movements)"
-        )
-    biases = load_pretrained(model.policy, state, rates)
+    if target.fixed_movement:  # perception decisions on the pretraining's own path (``evl_bench.rl.mover``)
+        if not (cfg.movement_policy and is_pretrained_ref(cfg.movement_policy)):
+            raise ValueError(
+                f"variant {cfg.variant!r} starts from a movement pretraining only on its path: "
+                f"add --movement-policy {export_dir}"
+            )
+        biases = load_pretrained_perception(model.policy, state, rates)
+    else:
+        biases = load_pretrained(model.policy, state, rates)
     if meta.get("imitation"):  # behaviour-cloned (route (b)), not PPO on R^exp
         done["imitation"] = {
             k: meta["imitation"].get(k)
@@ -412,6 +415,12 @@ def train(
     torch.set_num_threads(cfg.torch_threads)
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    if (
+        get_variant(cfg.variant).fixed_movement
+        and cfg.movement_policy
+        and is_pretrained_ref(cfg.movement_policy)
+    ):
+        keep_mover(cfg.movement_policy, out)  # the run (and its exports) carries its movements
     venv = make_vec_env(cfg)
     latest = out / LATEST
     if resume and latest.exists():

@@ -124,3 +124,38 @@ def load_pretrained(
     biases = perception_biases(float(p0), len(perception), rates)
     policy.load_state_dict(transfer_state(pretrained, target, biases))
     return biases
+
+
+def load_pretrained_perception(
+    policy: Any, pretrained: Mapping[str, torch.Tensor], rates: Mapping[int, float]
+) -> dict[int, float]:
+    """Load ``pretrained`` (an ``explore_pretrain`` policy's state) into a ``learnt_perception`` policy
+    (3 actions: move on, Annotate, Collect), whose movements the pretraining itself then makes
+    (``evl_bench.rl.mover``): every tensor but the head; the head all zero weights, so that the policy
+    takes Annotate and Collect at ``rates`` (keyed by the env's actions) on every observation at first;
+    returns the biases set (keyed by the env's actions)."""
+    rate = {k: float(rates[k]) for k in (ANNOTATE, COLLECT)}
+    if min(rate.values()) <= 0 or sum(rate.values()) >= 1:
+        raise ValueError(f"bad perception rates {rate}")
+    target = policy.state_dict()
+    head = {k for k in target if k.startswith(HEAD + ".")}
+    trunk = {k: v for k, v in target.items() if k not in head}
+    if set(trunk) != {k for k in pretrained if not k.startswith(HEAD + ".")}:
+        raise ValueError(
+            "the pretrained and the target policy differ in parameters (another variant's network?)"
+        )
+    out = {}
+    for key, dst in trunk.items():
+        if pretrained[key].shape != dst.shape:
+            raise ValueError(
+                f"{key}: pretrained shape {tuple(pretrained[key].shape)} != target {tuple(dst.shape)}"
+            )
+        out[key] = pretrained[key].float()
+    move_on = 1 - sum(rate.values())
+    biases = {k: math.log(r / move_on) for k, r in rate.items()}
+    for key in head:
+        out[key] = torch.zeros_like(target[key], dtype=torch.float32)
+    out[HEAD + ".bias"][1] = biases[ANNOTATE]
+    out[HEAD + ".bias"][2] = biases[COLLECT]
+    policy.load_state_dict(out)
+    return biases

@@ -1,0 +1,158 @@
+"""A movement pretraining (``explore_pretrain``) as the movement policy of ``learnt_perception``.
+
+Route (a) of issue 40, second form (docs/rl-agent.md, "Route (a), frozen movement"): phase 1 learns the
+movements on the exploration reward (``train-rl --variant explore_pretrain``); phase 2 learns only the
+perception decisions (move on / Annotate / Collect) with the full reward, while the phase-1 policy,
+frozen, chooses every movement. Both policies see only the agent's own observations, so the agent
+uses no privileged information.
+
+``PretrainedMover`` reads what the pretraining was trained on: the image, P_t, F_t with its own
+backbone, and S_t all ``UNKNOWN`` (the explore env has no segmentation network; the task env's S_t is
+masked). It steps its LSTM on movement steps only (the perception steps in between do not move the
+camera) and samples its action as in its training (under argmax the pilot only turns on the spot),
+from torch's global generator, which the runner seeds by the episode before ``reset``.
+
+A ``learnt_perception`` run or export keeps its pretrained mover in its ``movement/`` folder (a copy of
+the export it was given), so that an export is a whole agent wherever it is moved.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from evl_bench.loader import load_ref
+from evl_bench.rl.checkpoints import (
+    META_FILE,
+    MOVER_DIR,
+    POLICY_FILE,
+    export_policy,
+    load_policy,
+    locate_checkpoint,
+    read_policy_checkpoint,
+)
+from evl_bench.rl.features import FeatureExtractor
+from evl_bench.taxonomy import UNKNOWN
+
+
+class PretrainedMover:
+    """An ``explore_pretrain`` run or export as a movement policy (``next_move``: movements 0..4)."""
+
+    privileged: frozenset[str] = frozenset()
+
+    def __init__(self, path: str | Path, device: str = "cpu", deterministic: bool = False):
+        zip_path, run = locate_checkpoint(path)
+        meta = json.loads((run / META_FILE).read_text())
+        if not meta["variant"].get("explore_pretrain"):
+            raise ValueError(
+                f"{path} is a {meta['variant']['name']!r} policy, not a movement pretraining "
+                "(train-rl --variant explore_pretrain)"
+            )
+        self.policy = load_policy(zip_path, device=device)
+        self.keys = tuple(self.policy.observation_space.spaces)
+        self.features = (
+            FeatureExtractor(run / meta["backbone"], device=device) if "features" in self.keys else None
+        )
+        self.deterministic = deterministic
+        self.steps = int(meta.get("exported_from", {}).get("num_timesteps", _steps(zip_path)))
+        self.base_name = f"explore{self.steps // 1000}k"  # the agent's name gives its movements' training
+        self._state: tuple[np.ndarray, ...] | None = None
+        self._start = True
+
+    def reset(self, observation: dict, info: dict) -> None:
+        self._state, self._start = None, True
+
+    def policy_observation(self, observation: dict) -> dict[str, np.ndarray]:
+        """What the pretraining saw: S_t all unknown, F_t from the image with its own backbone."""
+        obs = {k: np.asarray(observation[k]) for k in self.keys if k not in ("features", "segmentation")}
+        if "segmentation" in self.keys:
+            obs["segmentation"] = np.full_like(np.asarray(observation["segmentation"]), UNKNOWN)
+        if self.features is not None:
+            obs["features"] = self.features(np.asarray(observation["image"]))
+        return obs
+
+    def next_move(self, observation: dict) -> int:
+        action, self._state = self.policy.predict(
+            self.policy_observation(observation),
+            state=self._state,
+            episode_start=np.array([self._start]),
+            deterministic=self.deterministic,
+        )
+        self._start = False
+        return int(np.asarray(action).reshape(-1)[0])
+
+    act = next_move
+
+
+def is_pretrained_ref(ref: str) -> bool:
+    """Whether a ``movement_policy`` setting names a folder (a pretraining) rather than ``module:Class``."""
+    return Path(ref).is_dir() or ":" not in ref
+
+
+def keep_mover(ref: str | Path, run: Path) -> None:
+    """Export the pretraining ``ref`` names into ``run/movement`` (``export_policy``: float16 policy,
+    metadata, backbone), once; a resumed run keeps it, and one given another pretraining (other
+    weights, wherever they lie) is refused."""
+    dst = run / MOVER_DIR
+    digest = policy_digest(locate_checkpoint(ref)[0])
+    if (dst / POLICY_FILE).is_file():
+        kept = json.loads((dst / META_FILE).read_text())
+        if kept.get("kept_digest") != digest:
+            raise ValueError(
+                f"{run} follows the movement pretraining {kept.get('kept_from')}, not {ref}: use another --out"
+            )
+        return
+    PretrainedMover(ref)  # checks that it is one
+    tmp = run / (MOVER_DIR + ".tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    export_policy(ref, tmp)
+    meta = json.loads((tmp / META_FILE).read_text())
+    meta |= {"kept_from": str(Path(ref).resolve()), "kept_digest": digest}
+    (tmp / META_FILE).write_text(json.dumps(meta, indent=2, sort_keys=True))
+    tmp.replace(dst)
+
+
+def policy_digest(zip_path: Path) -> str:
+    """sha256 of a policy's weights in float16 (the same for a run's checkpoint and its exports)."""
+    state = read_policy_checkpoint(zip_path)[1]
+    h = hashlib.sha256()
+    for key in sorted(state):
+        v = state[key]
+        h.update(key.encode())
+        h.update((v.half() if v.is_floating_point() else v).cpu().numpy().tobytes())
+    return h.hexdigest()
+
+
+def _steps(zip_path: Path) -> int:
+    return int(read_policy_checkpoint(zip_path)[0].get("num_timesteps", 0))
+
+
+def load_movement_policy(ref: str | None, run: Path | None = None, device: str = "cpu") -> Any:
+    """The movement policy of a ``learnt_perception`` run: the pretraining kept in ``run/movement``, a
+    pretraining folder ``ref``, or a ``module:Class`` constructed without arguments; None if no ref."""
+    if not ref:
+        return None
+    if run is not None and (run / MOVER_DIR / POLICY_FILE).is_file():
+        return PretrainedMover(run / MOVER_DIR, device=device)
+    if is_pretrained_ref(ref):
+        return PretrainedMover(ref, device=device)
+    return load_ref(ref, f"the movement policy {ref!r}")()
+
+
+def movement_name(ref: str, run: Path | None = None) -> str:
+    """The path's part of an agent name: ``explore<k>k`` for a pretraining, else the class's
+    ``base_name``, ``name`` or class name (``space-filler``)."""
+    folder = run / MOVER_DIR if run is not None and (run / MOVER_DIR / META_FILE).is_file() else None
+    if folder is not None or is_pretrained_ref(ref):
+        folder = folder or Path(ref)
+        zip_path, run_dir = locate_checkpoint(folder)
+        meta = json.loads((run_dir / META_FILE).read_text())
+        steps = meta.get("exported_from", {}).get("num_timesteps")
+        return f"explore{int(steps if steps is not None else _steps(zip_path)) // 1000}k"
+    mover = load_ref(ref, f"the movement policy {ref!r}")
+    return str(getattr(mover, "base_name", None) or getattr(mover, "name", None) or mover.__name__)
