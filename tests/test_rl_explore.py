@@ -16,6 +16,7 @@ import torch
 
 import evl_bench.env as evl
 from evl_bench.actions import ANNOTATE, COLLECT, NUM_MOVES
+from evl_bench.env.coverage import ReferenceCoverage, voxels
 from evl_bench.env.explore import ExploreEnv
 from evl_bench.env.explore import make as make_explore
 from evl_bench.loader import load_ref
@@ -303,6 +304,80 @@ def test_explore_env_gives_the_task_envs_path_and_exploration_reward_exactly():
         explore.step(ANNOTATE)
     with pytest.raises(ValueError, match="exploration reward"):
         ExploreEnv(TASK, exploration_reward=False)
+
+
+def frame_at(depth: np.ndarray, x: float = 0.0):
+    """A frame looking along +z from (x, 0, 0), focal 1 px, principal point at the image's centre."""
+    h, w = depth.shape
+    K = np.array([[1.0, 0, w / 2], [0, 1.0, h / 2], [0, 0, 1]])
+    pose = np.eye(4)
+    pose[0, 3] = x
+    return type("F", (), {"depth": depth, "K": K, "cam_to_world": pose})()
+
+
+def test_reference_coverage_counts_reference_pixels_by_voxel_exactly():
+    # one pixel per voxel: pixel centres (u + 0.5 - w/2) * z fall 1 voxel apart at z = 0.1 m
+    ref = frame_at(np.full((1, 4), 0.1))  # 4 pixels, voxels x = -2..1 (z index 1)
+    cov = ReferenceCoverage([ref, ref])  # seen twice: each voxel counts its 2 pixels
+    assert cov.see(frame_at(np.full((1, 2), 0.1))) == pytest.approx(2 / 4)  # voxels -1, 0 of the 4
+    assert cov.see(frame_at(np.full((1, 2), 0.1))) == 0.0  # nothing new
+    assert cov.see(frame_at(np.full((1, 2), 0.1), x=0.2)) == pytest.approx(
+        1 / 4
+    )  # voxels 1, 2: one is a ref's
+    assert cov.see(frame_at(np.zeros((1, 4)))) == 0.0  # no depth, nothing seen
+    assert cov.share == pytest.approx(3 / 4)
+    assert voxels(frame_at(np.full((1, 4), 0.1))) == {(-2, 0, 1), (-1, 0, 1), (0, 0, 1), (1, 0, 1)}
+
+
+def test_a_pretraining_on_the_reference_seen_reward_is_named_apart(tmp_path):
+    cfg = fake(tmp_path, "pre", variant="explore_pretrain", total_timesteps=32)
+    train(cfg)
+    meta_path = tmp_path / "pre" / "rl_meta.json"
+    meta = json.loads(meta_path.read_text())
+    meta["config"]["env_overrides"] = {"reward": "reference_seen"}  # as --explore-reward writes it
+    meta_path.write_text(json.dumps(meta))
+    export_policy(tmp_path / "pre", tmp_path / "pre-export")
+    assert (
+        json.loads((tmp_path / "pre-export" / "rl_meta.json").read_text())["name"]
+        == "rl-explore-pretrain-refseen-0k"
+    )
+    train(fake(tmp_path, "ft", total_timesteps=32), init_from=tmp_path / "pre-export")
+    export_policy(tmp_path / "ft", tmp_path / "ft-export")
+    assert (
+        json.loads((tmp_path / "ft-export" / "rl_meta.json").read_text())["name"] == "rl-full-exploreref0k-0k"
+    )
+    assert PretrainedMover(tmp_path / "pre-export").base_name == "exploreref0k"
+
+
+def test_the_explore_reward_flag_is_the_pretrainings_only(tmp_path):
+    run = subprocess.run(
+        [sys.executable, "-m", "evl_bench.cli", "train-rl", "--variant", "full", "--explore-reward",
+         "reference_seen", "--out", str(tmp_path / "x")],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert (
+        run.returncode == 2 and "explore_pretrain variant's" in run.stderr and "Traceback" not in run.stderr
+    )
+
+
+@pytest.mark.render
+def test_the_reference_seen_reward_sums_to_the_share_of_the_references_seen():
+    env = make_explore(TASK, max_steps=16, reward="reference_seen")
+    obs, info = env.reset(options={"split": "val", "episode": 0})
+    assert env.coverage is not None
+    first = env.coverage.share
+    assert 0 < first < 1  # the start view shows part of what the references show
+    total = 0.0
+    for action in [0, 0, 2, 2, 2, 0, 0, 3, 3, 3, 3, 3, 3, 0, 0, 0]:
+        obs, reward, terminated, _, step_info = env.step(action)
+        assert reward >= 0 and set(step_info["reward_terms"]) == {"reference_seen"}
+        total += reward
+    assert terminated and total == pytest.approx(env.coverage.share - first) and total > 0
+    plain = make_explore(TASK, max_steps=16)
+    plain.reset(options={"split": "val", "episode": 0})
+    assert plain.coverage is None  # eq. 4 by default: no reference view rendered
+    with pytest.raises(ValueError, match="choose one of"):
+        make_explore(TASK, reward="floor")
 
 
 @pytest.mark.render

@@ -35,6 +35,7 @@ import evl_bench.env as evl
 from evl_bench.actions import ANNOTATE, COLLECT
 from evl_bench.agents.isolation import AgentProcess
 from evl_bench.agents.plugins import resolve
+from evl_bench.env.coverage import VOXEL_M, points, voxels
 from evl_bench.env.episode import Episode
 from evl_bench.env.tasks import registry_task_hash
 from evl_bench.runner.episode import episode_seed
@@ -42,23 +43,6 @@ from evl_bench.runner.selection import parse_episodes
 from evl_bench.scoring import stats
 from evl_bench.scoring.leaderboard import load_results
 from evl_bench.taxonomy import UNKNOWN
-
-VOXEL_M = 0.1
-
-
-def points(frame, mask: np.ndarray | None = None) -> np.ndarray:
-    """World points (N, 3) of a frame's pixels with depth (optionally only those in ``mask``)."""
-    h, w = frame.depth.shape
-    v, u = np.mgrid[0:h, 0:w]
-    keep = frame.depth > 0 if mask is None else (frame.depth > 0) & mask
-    z = frame.depth[keep]
-    cam = np.linalg.inv(frame.K) @ np.stack([u[keep] + 0.5, v[keep] + 0.5, np.ones_like(z)]) * z
-    return (frame.cam_to_world[:3, :3] @ cam + frame.cam_to_world[:3, 3:4]).T
-
-
-def voxels(frame, mask: np.ndarray | None = None) -> set[tuple[int, int, int]]:
-    """The 10 cm voxels that a frame's pixels (optionally only ``mask``) show."""
-    return set(map(tuple, np.floor(points(frame, mask) / VOXEL_M).astype(np.int64).tolist()))
 
 
 def ref_fraction(refs: list, seen: set) -> float:

@@ -25,50 +25,20 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).parent))
+import numpy as np
+import torch
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from coverage import voxels  # noqa: E402
-
-from evl_bench.env.explore import make as make_explore  # noqa: E402
-from evl_bench.rl.checkpoints import META_FILE, load_policy, locate_checkpoint  # noqa: E402
-from evl_bench.rl.features import FeatureExtractor  # noqa: E402
-from evl_bench.runner.episode import episode_seed  # noqa: E402
-from evl_bench.runner.selection import parse_episodes  # noqa: E402
-from evl_bench.scoring import stats  # noqa: E402
+from evl_bench.env.coverage import voxels
+from evl_bench.env.explore import make as make_explore
+from evl_bench.rl.mover import PretrainedMover
+from evl_bench.runner.episode import episode_seed
+from evl_bench.runner.selection import parse_episodes
+from evl_bench.scoring import stats
 
 CELL_M = 0.25
 AGENTS = ("policy-sampled", "policy-argmax", "bounce", "frontier", "random")
-
-
-class PolicyMover:
-    """The pretrained policy as a movement policy (its LSTM state kept within an episode)."""
-
-    def __init__(self, path: str, deterministic: bool):
-        zip_path, run = locate_checkpoint(path)
-        meta = json.loads((run / META_FILE).read_text())
-        if not meta["variant"].get("explore_pretrain"):
-            raise SystemExit(f"{path} is not an explore_pretrain run ({meta['variant']['name']})")
-        self.policy = load_policy(zip_path)
-        self.keys = tuple(self.policy.observation_space.spaces)
-        self.features = FeatureExtractor(run / meta["backbone"]) if "features" in self.keys else None
-        self.deterministic = deterministic
-
-    def reset(self, observation: dict, info: dict) -> None:
-        self.state, self.start = None, True
-        torch.manual_seed(info["seed"])
-
-    def next_move(self, observation: dict) -> int:
-        obs = {k: np.asarray(observation[k]) for k in self.keys}
-        action, self.state = self.policy.predict(
-            obs, state=self.state, episode_start=np.array([self.start]), deterministic=self.deterministic
-        )
-        self.start = False
-        return int(np.asarray(action).reshape(-1)[0])
 
 
 class RandomMover:
@@ -85,7 +55,10 @@ def make_mover(name: str, policy: str | None):
     if name.startswith("policy-"):
         if policy is None:
             raise SystemExit("--policy RUN is needed for the policy-* agents")
-        return PolicyMover(policy, deterministic=name == "policy-argmax")
+        try:
+            return PretrainedMover(policy, deterministic=name == "policy-argmax")
+        except ValueError as e:
+            raise SystemExit(str(e)) from None
     if name == "bounce":
         from baselines.bounce import BounceAgent
 
@@ -103,6 +76,7 @@ def walk(mover, env, task_id: str, split: str, episode: int, steps: int) -> dict
     """One episode of ``steps`` movements; coverage measures of the path."""
     obs, info = env.reset(options={"split": split, "episode": episode})
     info["seed"] = episode_seed(task_id, split, episode)
+    torch.manual_seed(info["seed"])  # a policy samples from torch's generator, seeded as the runner does
     mover.reset(obs, info)
     body = env.body
     cells = {tuple(np.floor(np.asarray(body.pose.xy) / CELL_M).astype(int))}

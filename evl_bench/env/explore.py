@@ -35,11 +35,18 @@ from evl_bench.env.core import (
     observation_space,
     privileged_reset_info,
 )
+from evl_bench.env.coverage import ReferenceCoverage
 from evl_bench.env.episode import Body, HouseWorld, Timer, episode_address, exploration_term, move_body
-from evl_bench.env.reference import episode_start
+from evl_bench.env.reference import episode_views
 from evl_bench.env.tasks import TaskSpec, get_task
 from evl_bench.perception.propagation import unknown_fraction
 from evl_bench.taxonomy import UNKNOWN
+
+#: The explore env's rewards: eq. 4 (the paper's R^exp), or the share of the episode's reference views
+#: (their pixels, as 10 cm voxels) that the new view is the first to show, times ``REFERENCE_SEEN_SCALE``
+#: (``reference_seen``: a training reward that uses the hidden reference views, as the final reward does).
+EXPLORE_REWARDS = ("exploration", "reference_seen")
+REFERENCE_SEEN_SCALE = 1.0
 
 
 class ExploreEnv(gym.Env):
@@ -61,12 +68,17 @@ class ExploreEnv(gym.Env):
         feature_extractor: Callable[[np.ndarray], np.ndarray] | None = None,
         exploration_reward: bool = True,
         observation_keys: Iterable[str] | None = None,
+        reward: str = "exploration",
         **overrides: Any,
     ) -> None:
         if not exploration_reward:
             raise ValueError(
                 "the explore env's only reward is the exploration reward: exploration_reward=False"
             )
+        if reward not in EXPLORE_REWARDS:
+            raise ValueError(f"explore env reward {reward!r}: choose one of {', '.join(EXPLORE_REWARDS)}")
+        self.reward = reward
+        self.coverage: ReferenceCoverage | None = None
         setup = env_setup(task, privileged, features, feature_extractor, observation_keys, overrides)
         self.task, self.camera, self.privileged = setup.task, setup.camera, setup.privileged
         self.feature_extractor, self.observation_keys = setup.feature_extractor, setup.observation_keys
@@ -94,8 +106,14 @@ class ExploreEnv(gym.Env):
         house_seed, start_index = episode_address(self.task, split, options.get("episode"), self.np_random)
         self.world = None
         self.world = HouseWorld.get(house_seed, self.task.house_size, self.camera)
-        start = episode_start(self.task.episode_seed, split, house_seed, start_index, self.world.nav)
+        start, references = episode_views(
+            self.task.episode_seed, split, house_seed, start_index, self.world.nav,
+            self.task.reference_radius_m, self.task.n_reference,
+        )  # fmt: skip
         frame = self.world.scene.render(start)
+        if self.reward == "reference_seen":  # the reference views, for the reward only (never observed)
+            self.coverage = ReferenceCoverage(self.world.scene.render(p) for p in references)
+            self.coverage.see(frame)
         self._body = Body(start, frame, frame.labels.copy(), visited=[start.xy])
         self.t = 0
         self.house_seed, self.start_index = house_seed, start_index
@@ -116,12 +134,15 @@ class ExploreEnv(gym.Env):
         assert self.world is not None
         body.actions.append(action)
         move_body(body, action, self.world, self.task.flow, self._timed)
-        reward = exploration_term(self.task, body, [body])
+        if self.coverage is not None:
+            reward = REFERENCE_SEEN_SCALE * self.coverage.see(body.frame)
+        else:
+            reward = exploration_term(self.task, body, [body])
         self.t += 1
         body.visited.append(body.pose.xy)
         body.poses.append(body.pose.to_list())
         terminated = self.t >= self.task.max_steps
-        info = {"reward_terms": {"exploration": reward}, **self._body_info()}
+        info = {"reward_terms": {self.reward: reward}, **self._body_info()}
         return self._observation(), reward, terminated, False, info
 
     def _body_info(self) -> dict[str, Any]:

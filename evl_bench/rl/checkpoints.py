@@ -78,6 +78,8 @@ def default_export_name(meta: dict, steps: int, run: Path | None = None) -> str:
     behaviour-cloned pretraining is ``rl-bc-<expert>-<k demonstration steps>k-<epochs>ep`` and its
     fine-tunings ``rl-full-bc<expert><k>k<epochs>ep-<k>k``."""
     variant = meta["variant"]["name"].replace("_", "-")
+    if meta["variant"].get("explore_pretrain") and explore_tag(meta["config"]) != "explore":
+        variant += "-refseen"  # pretrained on another reward than eq. 4: another movement policy
     ref = meta["config"].get("movement_policy") if meta["variant"].get("fixed_movement") else None
     if ref:
         from evl_bench.rl.mover import movement_name
@@ -91,9 +93,16 @@ def default_export_name(meta: dict, steps: int, run: Path | None = None) -> str:
         init = init["source_initialised_from"]
     if str(init.get("how", "")).startswith(TRANSFER) and not ref:  # fine-tuned from a movement pretraining
         start = init.get("imitation")
-        how = f"bc{start['expert_name']}" if start else "explore"
+        how = f"bc{start['expert_name']}" if start else init.get("explore_tag", "explore")
         variant += f"-{how}{int(init['num_timesteps']) // 1000}k" + (_epochs_tag(start, "") if start else "")
     return f"rl-{variant}-{steps // 1000}k"
+
+
+def explore_tag(config: dict) -> str:
+    """How an agent name calls a movement pretraining by its reward: ``explore`` (eq. 4) or
+    ``exploreref`` (the explore env's ``reference_seen``)."""
+    reward = (config.get("env_overrides") or {}).get("reward", "exploration")
+    return "explore" if reward == "exploration" else "exploreref"
 
 
 #: How ``init_from_export`` records a movement pretraining's transfer into another variant.

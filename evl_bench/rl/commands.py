@@ -32,6 +32,7 @@ def _rate(text: str) -> float:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the RL subcommands (each sets ``func``); imports torch and SB3 (for their choices)."""
+    from evl_bench.env.explore import EXPLORE_REWARDS
     from evl_bench.perception.presets import PRESETS
     from evl_bench.rl.features import ARCHS, DEFAULT_ARCH, default_backbone_path
     from evl_bench.rl.train import SCALES
@@ -61,12 +62,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--minibatch-size", type=int, help="PPO minibatch size (default: the scale's)")
     p.add_argument("--max-steps", type=int, help="episode length in training")
     p.add_argument("--backbone-weights", help="F_t backbone weights (torchvision ResNet state_dict or ours)")
-    p.add_argument("--movement-policy", help="'module:Class' followed by the learnt_perception variant")
+    p.add_argument(
+        "--movement-policy", help="what the learnt_perception variant follows: 'module:Class' (a baseline's "
+        "path) or the folder of a movement pretraining (explore_pretrain; kept in the run's movement/)",
+    )  # fmt: skip
+    p.add_argument(
+        "--explore-reward", choices=list(EXPLORE_REWARDS), help="the explore_pretrain variant's reward: "
+        "eq. 4 (exploration, the default) or the share of the hidden reference views newly seen (reference_seen)",
+    )  # fmt: skip
     p.add_argument("--vec-env", choices=["subproc", "dummy"], help="one process per env or all in this one")
     p.add_argument("--checkpoint-every", type=int, help="PPO updates between checkpoints")
     p.add_argument("--seed", type=int, help="training seed (default: the scale's)")
     p.add_argument("--device", help="torch device of the policy, e.g. cpu or cuda (default: the scale's)")
-    p.set_defaults(func=_train_rl)
+    p.set_defaults(func=_train_rl, parser=p)
 
     b = _parser(subparsers, "train-bc")
     b.add_argument(
@@ -140,7 +148,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _train_rl(args: argparse.Namespace) -> None:
     from evl_bench.actions import ANNOTATE, COLLECT
-    from evl_bench.rl.train import make_config, train
+    from evl_bench.rl.train import SCALES, make_config, train
     from evl_bench.rl.transfer import BOUNCE_VAL_RATES
 
     keys = (
@@ -151,6 +159,10 @@ def _train_rl(args: argparse.Namespace) -> None:
     changes = {k: getattr(args, k) for k in keys}
     if changes["out_dir"] is None:
         changes["out_dir"] = f"runs/rl/{args.variant}-{args.scale}"
+    if args.explore_reward is not None:
+        if args.variant != "explore_pretrain":
+            args.parser.error("--explore-reward is the explore_pretrain variant's (its explore env's reward)")
+        changes["env_overrides"] = {**SCALES[args.scale].env_overrides, "reward": args.explore_reward}
     cfg = make_config(args.scale, **changes)
     rates = dict(BOUNCE_VAL_RATES)
     for action, rate in ((ANNOTATE, args.init_annotate_rate), (COLLECT, args.init_collect_rate)):

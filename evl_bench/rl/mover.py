@@ -31,6 +31,7 @@ from evl_bench.rl.checkpoints import (
     META_FILE,
     MOVER_DIR,
     POLICY_FILE,
+    explore_tag,
     export_policy,
     load_policy,
     locate_checkpoint,
@@ -60,7 +61,7 @@ class PretrainedMover:
         )
         self.deterministic = deterministic
         self.steps = int(meta.get("exported_from", {}).get("num_timesteps", _steps(zip_path)))
-        self.base_name = f"explore{self.steps // 1000}k"  # the agent's name gives its movements' training
+        self.base_name = f"{explore_tag(meta['config'])}{self.steps // 1000}k"  # the agent's name gives its movements' training
         self._state: tuple[np.ndarray, ...] | None = None
         self._start = True
 
@@ -153,6 +154,8 @@ def movement_name(ref: str, run: Path | None = None) -> str:
         zip_path, run_dir = locate_checkpoint(folder)
         meta = json.loads((run_dir / META_FILE).read_text())
         steps = meta.get("exported_from", {}).get("num_timesteps")
-        return f"explore{int(steps if steps is not None else _steps(zip_path)) // 1000}k"
+        return (
+            f"{explore_tag(meta['config'])}{int(steps if steps is not None else _steps(zip_path)) // 1000}k"
+        )
     mover = load_ref(ref, f"the movement policy {ref!r}")
     return str(getattr(mover, "base_name", None) or getattr(mover, "name", None) or mover.__name__)

@@ -22,6 +22,7 @@ COLUMNS = {
     "n_collect": "#Collect",
     "r_perception": "perception reward (sum)",
     "r_exploration": "exploration reward (sum)",
+    "r_reference_seen": "reference views newly seen (share, sum)",
 }
 
 

@@ -47,6 +47,7 @@ from evl_bench.rl.checkpoints import (
     META_FILE,
     TRANSFER,
     count_episodes,
+    explore_tag,
     last_wall_s,
     locate_checkpoint,
     read_policy_checkpoint,
@@ -388,6 +389,7 @@ def init_from_export(
         }
     return done | {
         "how": f"{TRANSFER}: network and movement logits copied, perception rows zero weight",
+        "explore_tag": explore_tag(meta["config"]),
         "perception_rates": {str(k): rates[k] for k in biases},
         "perception_biases": {str(k): round(b, 6) for k, b in biases.items()},
     }
