@@ -417,6 +417,7 @@ def test_the_coverage_script_walks_a_start_without_refining(load_script):
     for row in rows:
         assert 1 <= row["cells"] <= 13 and row["path_m"] <= 12 * 0.25 + 1e-9 and row["floor_m2"] > 0
         assert 0 < row["r_exp"] <= 12 * 0.003
+        assert 0 < row["ref_seen"] <= 1  # the start view already shows some of the references
     again = bench.walk(bench.make_mover("random", None), env, TASK, "val", 0, 12)
     assert again == rows[1]  # seeded by the episode
 

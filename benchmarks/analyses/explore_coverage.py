@@ -13,8 +13,10 @@ bounce and frontier follow their movement policy alone (``next_move``: their per
 asked; frontier gets pose and depth as it declares), seeded by the episode as the runner seeds them.
 Per episode and agent it measures over ``--steps`` movements: ``cells``, the distinct 0.25 m cells
 of the floor the agent stood in; ``floor_m2``, the floor area (10 cm cells) it saw in its views
-(``coverage.py``'s voxels); ``r_exp``, the exploration reward summed (eq. 4: what the pretraining
-maximises); ``path_m`` and ``collisions``. Prints one JSON line per (agent, episode), then the means
+(``evl_bench.env.coverage``'s voxels); ``r_exp``, the exploration reward summed (eq. 4: what the
+first pretraining maximises); ``ref_seen``, the share of the episode's 32 hidden reference views'
+pixels (as voxels) seen by the end (what ``--explore-reward reference_seen`` maximises, and what the
+scored network has to segment); ``path_m`` and ``collisions``. Prints one JSON line per (agent, episode), then the means
 per agent and each agent's paired difference from bounce (bootstrap over episodes). ``--from-log``
 adds the per-episode lines of earlier runs (same task, split, episodes and steps) for agents not run
 now (e.g. the baselines walked once, the policy at each checkpoint).
@@ -30,14 +32,16 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from evl_bench.env.coverage import voxels
+from evl_bench.env.coverage import ReferenceCoverage, voxels
 from evl_bench.env.explore import make as make_explore
+from evl_bench.env.reference import episode_views
 from evl_bench.rl.mover import PretrainedMover
 from evl_bench.runner.episode import episode_seed
 from evl_bench.runner.selection import parse_episodes
 from evl_bench.scoring import stats
 
 CELL_M = 0.25
+KEYS = ("cells", "floor_m2", "r_exp", "ref_seen", "path_m", "collisions")
 AGENTS = ("policy-sampled", "policy-argmax", "bounce", "frontier", "random")
 
 
@@ -79,6 +83,12 @@ def walk(mover, env, task_id: str, split: str, episode: int, steps: int) -> dict
     torch.manual_seed(info["seed"])  # a policy samples from torch's generator, seeded as the runner does
     mover.reset(obs, info)
     body = env.body
+    _, refs = episode_views(
+        env.task.episode_seed, split, env.house_seed, env.start_index, env.world.nav,
+        env.task.reference_radius_m, env.task.n_reference,
+    )  # fmt: skip
+    ref_seen = ReferenceCoverage(env.world.scene.render(p) for p in refs)  # the hidden references
+    ref_seen.see(body.frame)
     cells = {tuple(np.floor(np.asarray(body.pose.xy) / CELL_M).astype(int))}
     floor = {(x, y) for x, y, z in voxels(body.frame) if z <= 0}
     r_exp = path = 0.0
@@ -91,6 +101,7 @@ def walk(mover, env, task_id: str, split: str, episode: int, steps: int) -> dict
         path += float(np.hypot(*(np.asarray(body.pose.xy) - before)))
         cells.add(tuple(np.floor(np.asarray(body.pose.xy) / CELL_M).astype(int)))
         floor |= {(x, y) for x, y, z in voxels(body.frame) if z <= 0}
+        ref_seen.see(body.frame)
         if terminated:
             break
     return {
@@ -98,6 +109,7 @@ def walk(mover, env, task_id: str, split: str, episode: int, steps: int) -> dict
         "cells": len(cells),
         "floor_m2": round(len(floor) * 0.01, 2),
         "r_exp": round(r_exp, 4),
+        "ref_seen": round(ref_seen.share, 4),
         "path_m": round(path, 2),
         "collisions": collisions,
     }
@@ -144,7 +156,7 @@ def main() -> None:
         rs.sort(key=lambda r: r["episode"])
         if [r["episode"] for r in rs] != list(episodes):
             raise SystemExit(f"an agent lacks some of episodes {args.episodes}: {[r['episode'] for r in rs]}")
-    keys = ("cells", "floor_m2", "r_exp", "path_m", "collisions")
+    keys = [k for k in KEYS if all(k in r for rs in rows.values() for r in rs)]  # older logs: no ref_seen
     means = {a: {k: round(float(np.mean([r[k] for r in rs])), 3) for k in keys} for a, rs in rows.items()}
     out: dict = {"episodes": len(episodes), "steps": args.steps, "means": means}
     if "bounce" in rows:
@@ -152,7 +164,9 @@ def main() -> None:
             if a == "bounce":
                 continue
             out[f"{a} - bounce"] = {}
-            for k in ("cells", "floor_m2", "r_exp"):
+            for k in ("cells", "floor_m2", "r_exp", "ref_seen"):
+                if k not in keys:
+                    continue
                 est = stats.bootstrap_ci([r[k] - b[k] for r, b in zip(rs, rows["bounce"], strict=True)])
                 out[f"{a} - bounce"][k] = [round(est.value, 3), round(est.lo, 3), round(est.hi, 3)]
     for key, value in out.items():  # one line each
