@@ -347,6 +347,14 @@ def test_a_pretraining_on_the_reference_seen_reward_is_named_apart(tmp_path):
         json.loads((tmp_path / "ft-export" / "rl_meta.json").read_text())["name"] == "rl-full-exploreref0k-0k"
     )
     assert PretrainedMover(tmp_path / "pre-export").base_name == "exploreref0k"
+    # continued on the same reward only, from its export or its folder
+    with pytest.raises(ValueError, match="--explore-reward reference_seen; continue it with the same"):
+        train(
+            fake(tmp_path, "pre-more", variant="explore_pretrain", total_timesteps=64),
+            init_from=tmp_path / "pre-export",
+        )
+    with pytest.raises(ValueError, match="continue it with the same"):
+        train(fake(tmp_path, "pre", variant="explore_pretrain", total_timesteps=64), resume=True)
 
 
 def test_the_explore_reward_flag_is_the_pretrainings_only(tmp_path):

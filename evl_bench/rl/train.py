@@ -363,6 +363,7 @@ def init_from_export(
             "start another variant from it (e.g. --variant full --init-from it)"
         )
     if source == cfg.variant:
+        check_same_reward(meta["config"], cfg, export_dir)
         model.policy.load_state_dict({k: v.float() for k, v in state.items()})
         model.num_timesteps = int(data["num_timesteps"])
         if (run / CURVES).is_file():
@@ -393,6 +394,16 @@ def init_from_export(
         "perception_rates": {str(k): rates[k] for k in biases},
         "perception_biases": {str(k): round(b, 6) for k, b in biases.items()},
     }
+
+
+def check_same_reward(old: Mapping[str, Any], cfg: TrainConfig, where: str | Path) -> None:
+    """A run continues on the reward it was trained on (the explore env's ``reward``, if any)."""
+    was = (old.get("env_overrides") or {}).get("reward", "exploration")
+    now = cfg.env_overrides.get("reward", "exploration")
+    if was != now:
+        raise ValueError(
+            f"{where} was trained with --explore-reward {was}; continue it with the same, not {now}"
+        )
 
 
 def reseed(model: RecurrentPPO, venv: VecEnv, cfg: TrainConfig) -> None:
@@ -434,6 +445,7 @@ def train(
         old = json.loads((out / META_FILE).read_text())["config"]
         if old["variant"] != cfg.variant:
             raise ValueError(f"{out} holds variant {old['variant']!r}, asked to resume {cfg.variant!r}")
+        check_same_reward(old, cfg, out)
         model = RecurrentPPO.load(latest, env=venv, device=cfg.device)
     else:
         if resume:
