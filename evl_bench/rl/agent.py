@@ -21,7 +21,7 @@ import numpy as np
 from evl_bench.rl.checkpoints import META_FILE, load_policy, locate_checkpoint
 from evl_bench.rl.features import FeatureExtractor
 from evl_bench.rl.mover import load_movement_policy
-from evl_bench.rl.policy import as_numpy_action
+from evl_bench.rl.policy import predict_step
 from evl_bench.rl.variants import ActionAdapter, MovementPolicy, Variant, movement_privileged
 
 SAMPLED_SUFFIX = "-sampled"
@@ -85,14 +85,11 @@ class RLAgent:
             if follow is not None:
                 self._last_env_action = follow
                 return follow
-        action, self._state = self.policy.predict(
-            self.policy_observation(observation),
-            state=self._state,
-            episode_start=np.array([self._start]),
-            deterministic=self.deterministic,
+        action, self._state = predict_step(
+            self.policy, self.policy_observation(observation), self._state, self._start, self.deterministic
         )
         self._start = False
-        self._last_env_action = self.adapter.env_action(as_numpy_action(action), observation)
+        self._last_env_action = self.adapter.env_action(action, observation)
         return self._last_env_action
 
 

@@ -38,6 +38,7 @@ from evl_bench.rl.checkpoints import (
     read_policy_checkpoint,
 )
 from evl_bench.rl.features import FeatureExtractor
+from evl_bench.rl.policy import predict_step
 from evl_bench.taxonomy import UNKNOWN
 
 
@@ -78,14 +79,11 @@ class PretrainedMover:
         return obs
 
     def next_move(self, observation: dict) -> int:
-        action, self._state = self.policy.predict(
-            self.policy_observation(observation),
-            state=self._state,
-            episode_start=np.array([self._start]),
-            deterministic=self.deterministic,
+        move, self._state = predict_step(
+            self.policy, self.policy_observation(observation), self._state, self._start, self.deterministic
         )
         self._start = False
-        return int(np.asarray(action).reshape(-1)[0])
+        return move
 
     act = next_move
 

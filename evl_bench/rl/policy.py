@@ -17,6 +17,8 @@ unknown gets its own code in both (black colour, which no class colour is; its o
 
 from __future__ import annotations
 
+from typing import Any
+
 import gymnasium as gym
 import numpy as np
 import torch
@@ -208,3 +210,13 @@ def count_parameters(module: nn.Module) -> int:
 def as_numpy_action(action: np.ndarray | int) -> int:
     """An sb3 action (0-d or 1-element array) as a plain int."""
     return int(np.asarray(action).reshape(-1)[0])
+
+
+def predict_step(
+    policy: Any, observation: dict[str, np.ndarray], state: Any, start: bool, deterministic: bool
+) -> tuple[int, Any]:
+    """One step of a recurrent sb3 policy along an episode: (action, the LSTM state to pass next)."""
+    action, state = policy.predict(
+        observation, state=state, episode_start=np.array([start]), deterministic=deterministic
+    )
+    return as_numpy_action(action), state
