@@ -437,3 +437,8 @@ def test_the_curves_of_a_pretraining_leave_out_its_missing_miou():
 
     df = pd.DataFrame({"reward": [0.5, 0.6], "miou": [float("nan")] * 2, "r_exploration": [0.5, 0.6]})
     assert columns(df) == ["reward", "r_exploration"]
+    df["n_annotate"] = df["n_collect"] = 0  # as the curves of a pretraining log them
+    df["r_reference_seen"] = [0.4, 0.5]
+    assert columns(df) == ["reward", "r_exploration", "r_reference_seen"]
+    df["miou"] = [0.1, 0.2]  # a full-reward run that never perceived keeps its (zero) counts
+    assert columns(df) == ["reward", "miou", "n_annotate", "n_collect", "r_exploration", "r_reference_seen"]

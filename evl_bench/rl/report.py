@@ -39,8 +39,15 @@ def read_curves(path: str | Path) -> pd.DataFrame:
 
 
 def columns(df: pd.DataFrame) -> list[str]:
-    """The curves a run has (a movement pretraining has no mIoU: its column is all NaN)."""
-    return [c for c in COLUMNS if c in df and df[c].notna().any()]
+    """The curves a run has: a movement pretraining has no mIoU (its column is all NaN) and no
+    perception actions (its counts are all 0)."""
+    pretraining = "miou" in df and df["miou"].isna().all()
+    counts = ("n_annotate", "n_collect")
+    return [
+        c
+        for c in COLUMNS
+        if c in df and df[c].notna().any() and not (pretraining and c in counts and (df[c] == 0).all())
+    ]
 
 
 def summary(df: pd.DataFrame, window: int = 10) -> dict[str, Any]:
