@@ -366,6 +366,15 @@ def test_the_explore_reward_flag_is_the_pretrainings_only(tmp_path):
     assert (
         run.returncode == 2 and "explore_pretrain variant's" in run.stderr and "Traceback" not in run.stderr
     )
+    # a run that cannot start as asked: one line, before any training (here, a mover that is no pretraining)
+    train(fake(tmp_path, "full", total_timesteps=32))
+    run = subprocess.run(
+        [sys.executable, "-m", "evl_bench.cli", "train-rl", "--variant", "learnt_perception", "--scale", "tiny",
+         "--env-factory", FAKE, "--movement-policy", str(tmp_path / "full"), "--out", str(tmp_path / "lp")],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert run.returncode == 2 and "not a movement pretraining" in run.stderr, run.stderr
+    assert "Traceback" not in run.stderr and len(run.stderr.strip().splitlines()) == 1
 
 
 @pytest.mark.render

@@ -11,7 +11,9 @@ uses ``evl_bench.env.make``. What differs from the task's env along a movement-o
 - ``segmentation`` (S_t) is all ``UNKNOWN`` (255): there is no network to predict it (the RL
   policy's colour code of 255 is black, i.e. zeros in phi_img's S_t channels);
 - the reward is R^exp alone (the final reward of a movement-only episode is 0 in the task's env too:
-  its network never changes after the first view); ``info`` has no mIoU;
+  its network never changes after the first view), or with ``reward="reference_seen"`` the share of
+  the episode's hidden reference views that each new view is the first to show (a training reward,
+  docs/rl-agent.md); ``info`` has no mIoU;
 - the episode ends after ``max_steps`` steps, for either protocol (no annotation is ever made).
 
     make("evl/FixedSteps-v0", features=True, feature_extractor=fx, max_steps=256, flow="geometric")

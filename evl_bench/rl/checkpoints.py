@@ -19,6 +19,12 @@ from typing import Any, cast
 
 from evl_bench.agents.base import valid_name
 
+
+class RunSetupError(ValueError):
+    """A training run that cannot start as asked (another variant, reward or movement policy than its
+    folder's or export's): ``evl-bench train-rl`` prints it as one line."""
+
+
 META_FILE = "rl_meta.json"
 LATEST = "latest.zip"
 BEST = "best.zip"  # a cloning run's epoch with the lowest held-out NLL (``evl_bench.rl.imitation``)

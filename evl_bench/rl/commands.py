@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 #: One line per subcommand (``evl-bench --help`` shows them without importing torch).
 SUMMARIES = {
@@ -148,6 +149,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _train_rl(args: argparse.Namespace) -> None:
     from evl_bench.actions import ANNOTATE, COLLECT
+    from evl_bench.loader import LoadError
+    from evl_bench.rl.checkpoints import RunSetupError
     from evl_bench.rl.train import SCALES, make_config, train
     from evl_bench.rl.transfer import BOUNCE_VAL_RATES
 
@@ -168,12 +171,15 @@ def _train_rl(args: argparse.Namespace) -> None:
     for action, rate in ((ANNOTATE, args.init_annotate_rate), (COLLECT, args.init_collect_rate)):
         if rate is not None:
             rates[action] = rate
-    print(json.dumps(train(cfg, resume=args.resume, init_from=args.init_from, init_rates=rates), indent=2))
+    try:
+        summary = train(cfg, resume=args.resume, init_from=args.init_from, init_rates=rates)
+    except (RunSetupError, FileNotFoundError, LoadError) as e:  # before any training step
+        print(f"evl-bench train-rl: {e}", file=sys.stderr)
+        raise SystemExit(2) from None
+    print(json.dumps(summary, indent=2))
 
 
 def _train_bc(args: argparse.Namespace) -> None:
-    import sys
-
     from evl_bench.loader import LoadError
     from evl_bench.rl.imitation import CloningError, ImitationConfig, clone, imitation_config
 
@@ -209,7 +215,6 @@ def _rl_curves(args: argparse.Namespace) -> None:
 
 
 def _pretrain_backbone(args: argparse.Namespace) -> None:
-    import sys
     import time
 
     import torch

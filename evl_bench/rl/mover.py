@@ -1,7 +1,8 @@
 """A movement pretraining (``explore_pretrain``) as the movement policy of ``learnt_perception``.
 
-Route (a) of issue 40, second form (docs/rl-agent.md, "Route (a), frozen movement"): phase 1 learns the
-movements on the exploration reward (``train-rl --variant explore_pretrain``); phase 2 learns only the
+Route (a) of issue 40 with a frozen path (docs/rl-agent.md, Variants, "On a learnt path"): phase 1
+learns the movements (``train-rl --variant explore_pretrain``, on eq. 4 or ``--explore-reward
+reference_seen``, or ``train-bc``); phase 2 learns only the
 perception decisions (move on / Annotate / Collect) with the full reward, while the phase-1 policy,
 frozen, chooses every movement. Both policies see only the agent's own observations, so the agent
 uses no privileged information.
@@ -31,6 +32,7 @@ from evl_bench.rl.checkpoints import (
     META_FILE,
     MOVER_DIR,
     POLICY_FILE,
+    RunSetupError,
     explore_tag,
     export_policy,
     load_policy,
@@ -51,7 +53,7 @@ class PretrainedMover:
         zip_path, run = locate_checkpoint(path)
         meta = json.loads((run / META_FILE).read_text())
         if not meta["variant"].get("explore_pretrain"):
-            raise ValueError(
+            raise RunSetupError(
                 f"{path} is a {meta['variant']['name']!r} policy, not a movement pretraining "
                 "(train-rl --variant explore_pretrain)"
             )
@@ -61,7 +63,8 @@ class PretrainedMover:
             FeatureExtractor(run / meta["backbone"], device=device) if "features" in self.keys else None
         )
         self.deterministic = deterministic
-        self.steps = int(meta.get("exported_from", {}).get("num_timesteps", _steps(zip_path)))
+        steps = meta.get("exported_from", {}).get("num_timesteps")
+        self.steps = int(steps) if steps is not None else _steps(zip_path)
         self.base_name = f"{explore_tag(meta['config'])}{self.steps // 1000}k"  # the agent's name gives its movements' training
         self._state: tuple[np.ndarray, ...] | None = None
         self._start = True
@@ -102,7 +105,7 @@ def keep_mover(ref: str | Path, run: Path) -> None:
     if (dst / POLICY_FILE).is_file():
         kept = json.loads((dst / META_FILE).read_text())
         if kept.get("kept_digest") != digest:
-            raise ValueError(
+            raise RunSetupError(
                 f"{run} follows the movement pretraining {kept.get('kept_from')}, not {ref}: use another --out"
             )
         return

@@ -46,6 +46,7 @@ from evl_bench.rl.checkpoints import (
     LATEST,
     META_FILE,
     TRANSFER,
+    RunSetupError,
     count_episodes,
     explore_tag,
     last_wall_s,
@@ -358,7 +359,7 @@ def init_from_export(
         "num_timesteps": int(data["num_timesteps"]),
     }
     if source == cfg.variant and meta.get("imitation"):
-        raise ValueError(
+        raise RunSetupError(
             f"{export_dir} is a behaviour cloning (train-bc): continue it with train-bc --resume, or "
             "start another variant from it (e.g. --variant full --init-from it)"
         )
@@ -372,11 +373,13 @@ def init_from_export(
             done["source_initialised_from"] = meta["initialised_from"]
         return done | {"how": "same variant: weights, step count and curves"}
     if not get_variant(source).explore_pretrain:
-        raise ValueError(f"{export_dir} holds variant {source!r}, not {cfg.variant!r} (nor explore_pretrain)")
+        raise RunSetupError(
+            f"{export_dir} holds variant {source!r}, not {cfg.variant!r} (nor explore_pretrain)"
+        )
     target = get_variant(cfg.variant)
     if target.fixed_movement:  # perception decisions on the pretraining's own path (``evl_bench.rl.mover``)
         if not (cfg.movement_policy and is_pretrained_ref(cfg.movement_policy)):
-            raise ValueError(
+            raise RunSetupError(
                 f"variant {cfg.variant!r} starts from a movement pretraining only on its path: "
                 f"add --movement-policy {export_dir}"
             )
@@ -401,7 +404,7 @@ def check_same_reward(old: Mapping[str, Any], cfg: TrainConfig, where: str | Pat
     was = (old.get("env_overrides") or {}).get("reward", "exploration")
     now = cfg.env_overrides.get("reward", "exploration")
     if was != now:
-        raise ValueError(
+        raise RunSetupError(
             f"{where} was trained with --explore-reward {was}; continue it with the same, not {now}"
         )
 
@@ -438,13 +441,13 @@ def train(
     latest = out / LATEST
     if resume and latest.exists():
         if "imitation" in json.loads((out / META_FILE).read_text()):
-            raise ValueError(
+            raise RunSetupError(
                 f"{out} is a behaviour cloning (train-bc): continue it with train-bc --resume, or start "
                 "a run in another folder from it with --init-from"
             )
         old = json.loads((out / META_FILE).read_text())["config"]
         if old["variant"] != cfg.variant:
-            raise ValueError(f"{out} holds variant {old['variant']!r}, asked to resume {cfg.variant!r}")
+            raise RunSetupError(f"{out} holds variant {old['variant']!r}, asked to resume {cfg.variant!r}")
         check_same_reward(old, cfg, out)
         model = RecurrentPPO.load(latest, env=venv, device=cfg.device)
     else:
