@@ -165,9 +165,10 @@ def test_learnt_perception_on_the_pretrainings_path(tmp_path):
             rtol=0,
             atol=1e-6,
         )
-    for key in ("value_net.weight", "lstm_actor.weight_hh_l0", "mlp_extractor.policy_net.0.weight"):
-        if key in pre.state_dict():
-            assert torch.equal(lp.state_dict()[key], pre.state_dict()[key])
+    trunk = [k for k in pre.state_dict() if not k.startswith("action_net.")]
+    assert "value_net.weight" in trunk and "lstm_actor.weight_hh_l0" in trunk
+    for key in trunk:
+        assert torch.equal(lp.state_dict()[key], pre.state_dict()[key]), key
     # training: the run keeps its mover; its export is a whole agent named by the pretraining's steps
     summary = train(fake(tmp_path, "lp", variant="learnt_perception", movement_policy=mp, total_timesteps=32),
                     init_from=tmp_path / "pre-export")  # fmt: skip
@@ -192,18 +193,26 @@ def test_learnt_perception_on_the_pretrainings_path(tmp_path):
     shutil.rmtree(tmp_path / "pre-export")
     agent = RLAgent(moved, deterministic=False)
     assert agent.name == "rl-learnt-perception-explore0k-0k-sampled" and agent.privileged == frozenset()
-    env = load_ref(FAKE)(image_size=32, max_steps=24)
-    obs, info = env.reset(seed=0)
-    torch.manual_seed(0)
-    agent.reset(obs, info)
-    actions = []
-    for _ in range(24):
-        a = agent.act(obs)
-        actions.append(a)
-        obs, _, terminated, truncated, _ = env.step(a)
-        if terminated or truncated:
-            break
-    assert actions and all(0 <= a < 7 for a in actions)
+
+    def rollout() -> list[int]:
+        env = load_ref(FAKE)(image_size=32, max_steps=24)
+        obs, info = env.reset(seed=0)
+        torch.manual_seed(0)  # as the runner seeds an episode
+        agent.reset(obs, info)
+        actions = []
+        for _ in range(24):
+            actions.append(agent.act(obs))
+            obs, _, terminated, truncated, _ = env.step(actions[-1])
+            if terminated or truncated:
+                break
+        return actions
+
+    first = rollout()
+    assert len(first) == 24 and first == rollout()  # the same episode gives the same actions
+    assert any(a < NUM_MOVES for a in first) and any(a >= NUM_MOVES for a in first)  # moves and perceives
+    # the learnt_perception run must start from the pretraining whose path it follows
+    with pytest.raises(ValueError, match="starts from it: add --init-from"):
+        train(fake(tmp_path, "lp-bare", variant="learnt_perception", movement_policy=mp))
 
 
 def test_the_pretrained_mover_sees_what_its_pretraining_saw(tmp_path):
@@ -370,7 +379,8 @@ def test_the_explore_reward_flag_is_the_pretrainings_only(tmp_path):
     train(fake(tmp_path, "full", total_timesteps=32))
     run = subprocess.run(
         [sys.executable, "-m", "evl_bench.cli", "train-rl", "--variant", "learnt_perception", "--scale", "tiny",
-         "--env-factory", FAKE, "--movement-policy", str(tmp_path / "full"), "--out", str(tmp_path / "lp")],
+         "--env-factory", FAKE, "--movement-policy", str(tmp_path / "full"), "--init-from", str(tmp_path / "full"),
+         "--out", str(tmp_path / "lp")],
         capture_output=True, text=True,
     )  # fmt: skip
     assert run.returncode == 2 and "not a movement pretraining" in run.stderr, run.stderr

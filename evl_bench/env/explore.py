@@ -39,7 +39,7 @@ from evl_bench.env.core import (
 )
 from evl_bench.env.coverage import ReferenceCoverage
 from evl_bench.env.episode import Body, HouseWorld, Timer, episode_address, exploration_term, move_body
-from evl_bench.env.reference import episode_views
+from evl_bench.env.reference import episode_start, episode_views
 from evl_bench.env.tasks import TaskSpec, get_task
 from evl_bench.perception.propagation import unknown_fraction
 from evl_bench.taxonomy import UNKNOWN
@@ -108,14 +108,17 @@ class ExploreEnv(gym.Env):
         house_seed, start_index = episode_address(self.task, split, options.get("episode"), self.np_random)
         self.world = None
         self.world = HouseWorld.get(house_seed, self.task.house_size, self.camera)
-        start, references = episode_views(
-            self.task.episode_seed, split, house_seed, start_index, self.world.nav,
-            self.task.reference_radius_m, self.task.n_reference,
-        )  # fmt: skip
-        frame = self.world.scene.render(start)
         if self.reward == "reference_seen":  # the reference views, for the reward only (never observed)
+            start, references = episode_views(
+                self.task.episode_seed, split, house_seed, start_index, self.world.nav,
+                self.task.reference_radius_m, self.task.n_reference,
+            )  # fmt: skip
+            frame = self.world.scene.render(start)
             self.coverage = ReferenceCoverage(self.world.scene.render(p) for p in references)
             self.coverage.see(frame)
+        else:
+            start = episode_start(self.task.episode_seed, split, house_seed, start_index, self.world.nav)
+            frame = self.world.scene.render(start)
         self._body = Body(start, frame, frame.labels.copy(), visited=[start.xy])
         self.t = 0
         self.house_seed, self.start_index = house_seed, start_index

@@ -65,7 +65,7 @@ class PretrainedMover:
         self.deterministic = deterministic
         steps = meta.get("exported_from", {}).get("num_timesteps")
         self.steps = int(steps) if steps is not None else _steps(zip_path)
-        self.base_name = f"{explore_tag(meta['config'])}{self.steps // 1000}k"  # the agent's name gives its movements' training
+        self.base_name = movement_name(str(path))  # the agent's name gives its movements' training
         self._state: tuple[np.ndarray, ...] | None = None
         self._start = True
 
@@ -142,6 +142,8 @@ def load_movement_policy(ref: str | None, run: Path | None = None, device: str =
     if run is not None and (run / MOVER_DIR / POLICY_FILE).is_file():
         return PretrainedMover(run / MOVER_DIR, device=device)
     if is_pretrained_ref(ref):
+        if run is not None:  # never the folder the training once read: it may have trained on since
+            raise RunSetupError(f"{run} learnt on the path of {ref} but lacks its copy, {run / MOVER_DIR}")
         return PretrainedMover(ref, device=device)
     return load_ref(ref, f"the movement policy {ref!r}")()
 
@@ -154,6 +156,10 @@ def movement_name(ref: str, run: Path | None = None) -> str:
         folder = folder or Path(ref)
         zip_path, run_dir = locate_checkpoint(folder)
         meta = json.loads((run_dir / META_FILE).read_text())
+        bc = meta.get("imitation")
+        if bc:  # a behaviour cloning: by its expert, demonstration steps and epochs
+            epochs = f"{int(bc['epochs_done'])}ep" if bc.get("epochs_done") is not None else ""
+            return f"bc{bc['expert_name']}{int(bc['demo_steps']) // 1000}k{epochs}"
         steps = meta.get("exported_from", {}).get("num_timesteps")
         return (
             f"{explore_tag(meta['config'])}{int(steps if steps is not None else _steps(zip_path)) // 1000}k"

@@ -45,6 +45,7 @@ from evl_bench.rl.checkpoints import (
     CURVES,
     LATEST,
     META_FILE,
+    MOVER_DIR,
     TRANSFER,
     RunSetupError,
     count_episodes,
@@ -55,7 +56,7 @@ from evl_bench.rl.checkpoints import (
     truncate_curves,
 )
 from evl_bench.rl.features import FeatureExtractor, default_backbone_path
-from evl_bench.rl.mover import is_pretrained_ref, keep_mover, load_movement_policy
+from evl_bench.rl.mover import is_pretrained_ref, keep_mover, load_movement_policy, policy_digest
 from evl_bench.rl.policy import policy_kwargs, policy_observation_keys
 from evl_bench.rl.transfer import BOUNCE_VAL_RATES, load_pretrained, load_pretrained_perception
 from evl_bench.rl.variants import (
@@ -365,6 +366,13 @@ def init_from_export(
         )
     if source == cfg.variant:
         check_same_reward(meta["config"], cfg, export_dir)
+        if (run / MOVER_DIR / META_FILE).is_file():  # a learnt_perception export: on the same path only
+            theirs = json.loads((run / MOVER_DIR / META_FILE).read_text()).get("kept_digest")
+            ours = json.loads((out / MOVER_DIR / META_FILE).read_text()).get("kept_digest")
+            if theirs != ours:
+                raise RunSetupError(
+                    f"{export_dir} learnt on another path than --movement-policy {cfg.movement_policy}"
+                )
         model.policy.load_state_dict({k: v.float() for k, v in state.items()})
         model.num_timesteps = int(data["num_timesteps"])
         if (run / CURVES).is_file():
@@ -383,6 +391,9 @@ def init_from_export(
                 f"variant {cfg.variant!r} starts from a movement pretraining only on its path: "
                 f"add --movement-policy {export_dir}"
             )
+        kept = json.loads((out / MOVER_DIR / META_FILE).read_text()).get("kept_digest")
+        if kept != policy_digest(zip_path):
+            raise RunSetupError(f"--init-from {export_dir} is not the pretraining whose path it follows")
         biases = load_pretrained_perception(model.policy, state, rates)
     else:
         biases = load_pretrained(model.policy, state, rates)
@@ -397,6 +408,31 @@ def init_from_export(
         "perception_rates": {str(k): rates[k] for k in biases},
         "perception_biases": {str(k): round(b, 6) for k, b in biases.items()},
     }
+
+
+def check_run_setup(cfg: TrainConfig, out: Path, resuming: bool, init_from: str | Path | None) -> None:
+    """Before anything is written or built: a resumed run keeps its variant, reward and movement
+    policy; a ``learnt_perception`` run has a movement policy, and one on a pretraining's path starts
+    from that pretraining (``--init-from`` it), so that its name says what it is."""
+    variant = get_variant(cfg.variant)
+    if variant.fixed_movement and not cfg.movement_policy:
+        raise RunSetupError(
+            f"variant {cfg.variant!r} needs --movement-policy (a baseline's 'module:Class' or a pretraining)"
+        )
+    if resuming:
+        old = json.loads((out / META_FILE).read_text())["config"]
+        if old["variant"] != cfg.variant:
+            raise RunSetupError(f"{out} holds variant {old['variant']!r}, asked to resume {cfg.variant!r}")
+        check_same_reward(old, cfg, out)
+        was, now = old.get("movement_policy"), cfg.movement_policy
+        if variant.fixed_movement and (is_pretrained_ref(str(was)) != is_pretrained_ref(str(now)) or (
+            not is_pretrained_ref(str(now)) and was != now
+        )):  # fmt: skip
+            raise RunSetupError(f"{out} learnt on the path of {was}, not {now}: resume it with the same")
+    elif variant.fixed_movement and is_pretrained_ref(str(cfg.movement_policy)) and init_from is None:
+        raise RunSetupError(
+            f"a {cfg.variant} run on a pretraining's path starts from it: add --init-from {cfg.movement_policy}"
+        )
 
 
 def check_same_reward(old: Mapping[str, Any], cfg: TrainConfig, where: str | Path) -> None:
@@ -431,24 +467,17 @@ def train(
     torch.set_num_threads(cfg.torch_threads)
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    if (
-        get_variant(cfg.variant).fixed_movement
-        and cfg.movement_policy
-        and is_pretrained_ref(cfg.movement_policy)
-    ):
-        keep_mover(cfg.movement_policy, out)  # the run (and its exports) carries its movements
-    venv = make_vec_env(cfg)
     latest = out / LATEST
+    check_run_setup(cfg, out, resume and latest.exists(), init_from)
+    if get_variant(cfg.variant).fixed_movement and is_pretrained_ref(str(cfg.movement_policy)):
+        keep_mover(str(cfg.movement_policy), out)  # the run (and its exports) carries its movements
+    venv = make_vec_env(cfg)
     if resume and latest.exists():
         if "imitation" in json.loads((out / META_FILE).read_text()):
             raise RunSetupError(
                 f"{out} is a behaviour cloning (train-bc): continue it with train-bc --resume, or start "
                 "a run in another folder from it with --init-from"
             )
-        old = json.loads((out / META_FILE).read_text())["config"]
-        if old["variant"] != cfg.variant:
-            raise RunSetupError(f"{out} holds variant {old['variant']!r}, asked to resume {cfg.variant!r}")
-        check_same_reward(old, cfg, out)
         model = RecurrentPPO.load(latest, env=venv, device=cfg.device)
     else:
         if resume:

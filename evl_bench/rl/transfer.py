@@ -29,6 +29,7 @@ import numpy as np
 import torch
 
 from evl_bench.actions import ANNOTATE, COLLECT, NUM_MOVES
+from evl_bench.rl.checkpoints import RunSetupError
 from evl_bench.taxonomy import UNKNOWN
 
 HEAD = "action_net"
@@ -136,18 +137,18 @@ def load_pretrained_perception(
     returns the biases set (keyed by the env's actions)."""
     rate = {k: float(rates[k]) for k in (ANNOTATE, COLLECT)}
     if min(rate.values()) <= 0 or sum(rate.values()) >= 1:
-        raise ValueError(f"bad perception rates {rate}")
+        raise RunSetupError(f"bad perception rates {rate}")
     target = policy.state_dict()
     head = {k for k in target if k.startswith(HEAD + ".")}
     trunk = {k: v for k, v in target.items() if k not in head}
     if set(trunk) != {k for k in pretrained if not k.startswith(HEAD + ".")}:
-        raise ValueError(
+        raise RunSetupError(
             "the pretrained and the target policy differ in parameters (another variant's network?)"
         )
     out = {}
     for key, dst in trunk.items():
         if pretrained[key].shape != dst.shape:
-            raise ValueError(
+            raise RunSetupError(
                 f"{key}: pretrained shape {tuple(pretrained[key].shape)} != target {tuple(dst.shape)}"
             )
         out[key] = pretrained[key].float()
