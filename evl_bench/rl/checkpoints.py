@@ -93,14 +93,14 @@ def default_export_name(meta: dict, steps: int, run: Path | None = None) -> str:
         variant += "-" + movement_name(ref, run)
     bc = meta.get("imitation")
     if bc:  # a behaviour-cloned movement pretraining (``evl_bench.rl.imitation``): expert, steps, epochs
-        return f"rl-bc-{bc['expert_name']}-{steps // 1000}k" + _epochs_tag(bc, "-")
+        return f"rl-bc-{bc['expert_name']}-{steps // 1000}k" + epochs_tag(bc, "-")
     init = meta.get("initialised_from") or {}
     while init.get("source_initialised_from"):  # continued from an export: that run's start counts
         init = init["source_initialised_from"]
     if str(init.get("how", "")).startswith(TRANSFER) and not ref:  # fine-tuned from a movement pretraining
         start = init.get("imitation")
         how = f"bc{start['expert_name']}" if start else init.get("explore_tag", "explore")
-        variant += f"-{how}{int(init['num_timesteps']) // 1000}k" + (_epochs_tag(start, "") if start else "")
+        variant += f"-{how}{int(init['num_timesteps']) // 1000}k" + (epochs_tag(start, "") if start else "")
     return f"rl-{variant}-{steps // 1000}k"
 
 
@@ -115,7 +115,7 @@ def explore_tag(config: dict) -> str:
 TRANSFER = "explore_pretrain transfer"
 
 
-def _epochs_tag(bc: dict, sep: str) -> str:
+def epochs_tag(bc: dict, sep: str) -> str:
     """``-8ep`` for a cloning of 8 epochs (two clonings of one demonstration set differ by it)."""
     return f"{sep}{int(bc['epochs_done'])}ep" if bc.get("epochs_done") is not None else ""
 

@@ -33,6 +33,7 @@ from evl_bench.rl.checkpoints import (
     MOVER_DIR,
     POLICY_FILE,
     RunSetupError,
+    epochs_tag,
     explore_tag,
     export_policy,
     load_policy,
@@ -50,22 +51,14 @@ class PretrainedMover:
     privileged: frozenset[str] = frozenset()
 
     def __init__(self, path: str | Path, device: str = "cpu", deterministic: bool = False):
-        zip_path, run = locate_checkpoint(path)
-        meta = json.loads((run / META_FILE).read_text())
-        if not meta["variant"].get("explore_pretrain"):
-            raise RunSetupError(
-                f"{path} is a {meta['variant']['name']!r} policy, not a movement pretraining "
-                "(train-rl --variant explore_pretrain)"
-            )
+        zip_path, run, meta = pretraining_meta(path)
         self.policy = load_policy(zip_path, device=device)
         self.keys = tuple(self.policy.observation_space.spaces)
         self.features = (
             FeatureExtractor(run / meta["backbone"], device=device) if "features" in self.keys else None
         )
         self.deterministic = deterministic
-        steps = meta.get("exported_from", {}).get("num_timesteps")
-        self.steps = int(steps) if steps is not None else _steps(zip_path)
-        self.base_name = movement_name(str(path))  # the agent's name gives its movements' training
+        self.base_name = pretraining_name(meta, zip_path)  # the agent's name gives its movements' training
         self._state: tuple[np.ndarray, ...] | None = None
         self._start = True
 
@@ -91,9 +84,31 @@ class PretrainedMover:
     act = next_move
 
 
-def is_pretrained_ref(ref: str) -> bool:
+def pretraining_meta(path: str | Path) -> tuple[Path, Path, dict]:
+    """(checkpoint, run folder, metadata) of a movement pretraining; RunSetupError if it is none."""
+    zip_path, run = locate_checkpoint(path)
+    meta = json.loads((run / META_FILE).read_text())
+    if not meta["variant"].get("explore_pretrain"):
+        raise RunSetupError(
+            f"{path} is a {meta['variant']['name']!r} policy, not a movement pretraining "
+            "(train-rl --variant explore_pretrain)"
+        )
+    return zip_path, run, meta
+
+
+def pretraining_name(meta: dict, zip_path: Path) -> str:
+    """A pretraining's part of an agent name: ``explore<k>k`` / ``exploreref<k>k`` (by its reward), or
+    ``bc<expert><k>k<epochs>ep`` for a behaviour cloning."""
+    bc = meta.get("imitation")
+    if bc:
+        return f"bc{bc['expert_name']}{int(bc['demo_steps']) // 1000}k" + epochs_tag(bc, "")
+    steps = meta.get("exported_from", {}).get("num_timesteps")
+    return f"{explore_tag(meta['config'])}{int(steps if steps is not None else _steps(zip_path)) // 1000}k"
+
+
+def is_pretrained_ref(ref: str | None) -> bool:
     """Whether a ``movement_policy`` setting names a folder (a pretraining) rather than ``module:Class``."""
-    return Path(ref).is_dir() or ":" not in ref
+    return bool(ref) and (Path(str(ref)).is_dir() or ":" not in str(ref))
 
 
 def keep_mover(ref: str | Path, run: Path) -> None:
@@ -109,7 +124,7 @@ def keep_mover(ref: str | Path, run: Path) -> None:
                 f"{run} follows the movement pretraining {kept.get('kept_from')}, not {ref}: use another --out"
             )
         return
-    PretrainedMover(ref)  # checks that it is one
+    pretraining_meta(ref)  # checks that it is one
     tmp = run / (MOVER_DIR + ".tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     export_policy(ref, tmp)
@@ -153,16 +168,7 @@ def movement_name(ref: str, run: Path | None = None) -> str:
     ``base_name``, ``name`` or class name (``space-filler``)."""
     folder = run / MOVER_DIR if run is not None and (run / MOVER_DIR / META_FILE).is_file() else None
     if folder is not None or is_pretrained_ref(ref):
-        folder = folder or Path(ref)
-        zip_path, run_dir = locate_checkpoint(folder)
-        meta = json.loads((run_dir / META_FILE).read_text())
-        bc = meta.get("imitation")
-        if bc:  # a behaviour cloning: by its expert, demonstration steps and epochs
-            epochs = f"{int(bc['epochs_done'])}ep" if bc.get("epochs_done") is not None else ""
-            return f"bc{bc['expert_name']}{int(bc['demo_steps']) // 1000}k{epochs}"
-        steps = meta.get("exported_from", {}).get("num_timesteps")
-        return (
-            f"{explore_tag(meta['config'])}{int(steps if steps is not None else _steps(zip_path)) // 1000}k"
-        )
+        zip_path, _, meta = pretraining_meta(folder or ref)
+        return pretraining_name(meta, zip_path)
     mover = load_ref(ref, f"the movement policy {ref!r}")
     return str(getattr(mover, "base_name", None) or getattr(mover, "name", None) or mover.__name__)

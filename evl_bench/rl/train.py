@@ -386,7 +386,7 @@ def init_from_export(
         )
     target = get_variant(cfg.variant)
     if target.fixed_movement:  # perception decisions on the pretraining's own path (``evl_bench.rl.mover``)
-        if not (cfg.movement_policy and is_pretrained_ref(cfg.movement_policy)):
+        if not is_pretrained_ref(cfg.movement_policy):
             raise RunSetupError(
                 f"variant {cfg.variant!r} starts from a movement pretraining only on its path: "
                 f"add --movement-policy {export_dir}"
@@ -425,11 +425,11 @@ def check_run_setup(cfg: TrainConfig, out: Path, resuming: bool, init_from: str 
             raise RunSetupError(f"{out} holds variant {old['variant']!r}, asked to resume {cfg.variant!r}")
         check_same_reward(old, cfg, out)
         was, now = old.get("movement_policy"), cfg.movement_policy
-        if variant.fixed_movement and (is_pretrained_ref(str(was)) != is_pretrained_ref(str(now)) or (
-            not is_pretrained_ref(str(now)) and was != now
+        if variant.fixed_movement and (is_pretrained_ref(was) != is_pretrained_ref(now) or (
+            not is_pretrained_ref(now) and was != now
         )):  # fmt: skip
             raise RunSetupError(f"{out} learnt on the path of {was}, not {now}: resume it with the same")
-    elif variant.fixed_movement and is_pretrained_ref(str(cfg.movement_policy)) and init_from is None:
+    elif variant.fixed_movement and is_pretrained_ref(cfg.movement_policy) and init_from is None:
         raise RunSetupError(
             f"a {cfg.variant} run on a pretraining's path starts from it: add --init-from {cfg.movement_policy}"
         )
@@ -469,7 +469,7 @@ def train(
     out.mkdir(parents=True, exist_ok=True)
     latest = out / LATEST
     check_run_setup(cfg, out, resume and latest.exists(), init_from)
-    if get_variant(cfg.variant).fixed_movement and is_pretrained_ref(str(cfg.movement_policy)):
+    if get_variant(cfg.variant).fixed_movement and is_pretrained_ref(cfg.movement_policy):
         keep_mover(str(cfg.movement_policy), out)  # the run (and its exports) carries its movements
     venv = make_vec_env(cfg)
     if resume and latest.exists():
