@@ -9,10 +9,12 @@ import json
 import shutil
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
 import torch
+from sb3_contrib import RecurrentPPO
 
 import evl_bench.env as evl
 from evl_bench.actions import ANNOTATE, COLLECT, NUM_MOVES
@@ -21,7 +23,7 @@ from evl_bench.env.explore import ExploreEnv
 from evl_bench.env.explore import make as make_explore
 from evl_bench.loader import load_ref
 from evl_bench.rl.agent import RLAgent
-from evl_bench.rl.checkpoints import export_policy, load_policy
+from evl_bench.rl.checkpoints import explore_tag, export_policy, load_policy, lr_text, steps_tag
 from evl_bench.rl.mover import PretrainedMover, keep_mover, policy_digest
 from evl_bench.rl.train import (
     EXPLORE_ENV_FACTORY,
@@ -364,6 +366,53 @@ def test_a_pretraining_on_the_reference_seen_reward_is_named_apart(tmp_path):
         )
     with pytest.raises(ValueError, match="continue it with the same"):
         train(fake(tmp_path, "pre", variant="explore_pretrain", total_timesteps=64), resume=True)
+
+
+def test_learning_rates_name_apart_as_written():
+    assert [lr_text(lr) for lr in (3e-4, 1.5e-4, 1e-3, 0.02, 1e-4)] == [
+        "3e-4",
+        "1.5e-4",
+        "1e-3",
+        "2e-2",
+        "1e-4",
+    ]
+    assert explore_tag({"learning_rate": 1e-4}) == "explore" and explore_tag({}) == "explore"
+    assert (
+        explore_tag({"learning_rate": 3e-4, "env_overrides": {"reward": "reference_seen"}})
+        == "exploreref-lr3e-4"
+    )
+    assert steps_tag("exploreref", 87_040) == "exploreref87k"
+    assert steps_tag("exploreref-lr3e-4", 137_000) == "exploreref-lr3e-4-137k"
+
+
+def test_a_branch_at_another_learning_rate_trains_at_it_and_is_named_apart(tmp_path):
+    train(fake(tmp_path, "pre", variant="explore_pretrain", total_timesteps=32))
+    export_policy(tmp_path / "pre", tmp_path / "pre-export")
+    branch = fake(tmp_path, "branch", variant="explore_pretrain", total_timesteps=64, learning_rate=3e-4)
+    train(branch, init_from=tmp_path / "pre-export")
+    model = RecurrentPPO.load(tmp_path / "branch" / "latest.zip", device="cpu")
+    assert model.learning_rate == 3e-4 and model.num_timesteps == 64  # the source's 32 steps, then 32 more
+    assert {g["lr"] for g in model.policy.optimizer.param_groups} == {3e-4}
+    export_policy(tmp_path / "branch", tmp_path / "branch-export")
+    name = json.loads((tmp_path / "branch-export" / "rl_meta.json").read_text())["name"]
+    assert name == "rl-explore-pretrain-lr3e-4-0k"  # not the 1e-4 run's rl-explore-pretrain-0k
+    assert PretrainedMover(tmp_path / "branch-export").base_name == "explore-lr3e-4-0k"
+    train(fake(tmp_path, "ft", total_timesteps=32), init_from=tmp_path / "branch-export")
+    export_policy(tmp_path / "ft", tmp_path / "ft-export")
+    assert (
+        json.loads((tmp_path / "ft-export" / "rl_meta.json").read_text())["name"]
+        == "rl-full-explore-lr3e-4-0k-0k"
+    )
+    # resumed at its own rate only: the checkpoint would go on at 3e-4 whatever was asked
+    with pytest.raises(ValueError, match="trains at --learning-rate 0.0003: resume it with that"):
+        train(fake(tmp_path, "branch", variant="explore_pretrain", total_timesteps=96), resume=True)
+    train(replace(branch, total_timesteps=96), resume=True)
+    assert RecurrentPPO.load(tmp_path / "branch" / "latest.zip", device="cpu").num_timesteps == 96
+    run = subprocess.run(
+        [sys.executable, "-m", "evl_bench.cli", "train-rl", "--learning-rate", "3", "--out", str(tmp_path / "x")],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert run.returncode == 2 and "a step size in (0, 1)" in run.stderr and "Traceback" not in run.stderr
 
 
 def test_the_explore_reward_flag_is_the_pretrainings_only(tmp_path):

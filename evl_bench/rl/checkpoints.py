@@ -84,8 +84,9 @@ def default_export_name(meta: dict, steps: int, run: Path | None = None) -> str:
     behaviour-cloned pretraining is ``rl-bc-<expert>-<k demonstration steps>k-<epochs>ep`` and its
     fine-tunings ``rl-full-bc<expert><k>k<epochs>ep-<k>k``."""
     variant = meta["variant"]["name"].replace("_", "-")
-    if meta["variant"].get("explore_pretrain") and explore_tag(meta["config"]) != "explore":
-        variant += "-refseen"  # pretrained on another reward than eq. 4: another movement policy
+    if meta["variant"].get("explore_pretrain"):
+        tag = explore_tag(meta["config"])  # another reward than eq. 4 or another step size: another policy
+        variant += tag.replace("exploreref", "-refseen").replace("explore", "")
     ref = meta["config"].get("movement_policy") if meta["variant"].get("fixed_movement") else None
     if ref:
         from evl_bench.rl.mover import movement_name
@@ -100,15 +101,33 @@ def default_export_name(meta: dict, steps: int, run: Path | None = None) -> str:
     if str(init.get("how", "")).startswith(TRANSFER) and not ref:  # fine-tuned from a movement pretraining
         start = init.get("imitation")
         how = f"bc{start['expert_name']}" if start else init.get("explore_tag", "explore")
-        variant += f"-{how}{int(init['num_timesteps']) // 1000}k" + (epochs_tag(start, "") if start else "")
+        variant += f"-{steps_tag(how, int(init['num_timesteps']))}" + (epochs_tag(start, "") if start else "")
     return f"rl-{variant}-{steps // 1000}k"
+
+
+#: PPO's Adam step size unless a run says otherwise (``TrainConfig.learning_rate``, ``--learning-rate``).
+DEFAULT_LEARNING_RATE = 1e-4
+
+
+def lr_text(lr: float) -> str:
+    """A learning rate as a name part: ``3e-4``, ``1.5e-4``."""
+    mantissa, exponent = f"{lr:.3e}".split("e")
+    return f"{mantissa.rstrip('0').rstrip('.')}e{int(exponent)}"
 
 
 def explore_tag(config: dict) -> str:
     """How an agent name calls a movement pretraining by its reward: ``explore`` (eq. 4) or
-    ``exploreref`` (the explore env's ``reference_seen``)."""
+    ``exploreref`` (the explore env's ``reference_seen``); ``-lr3e-4`` after it if it was trained at
+    another learning rate than ``DEFAULT_LEARNING_RATE`` (another branch of the same pretraining)."""
     reward = (config.get("env_overrides") or {}).get("reward", "exploration")
-    return "explore" if reward == "exploration" else "exploreref"
+    tag = "explore" if reward == "exploration" else "exploreref"
+    lr = float(config.get("learning_rate", DEFAULT_LEARNING_RATE))
+    return tag if lr == DEFAULT_LEARNING_RATE else f"{tag}-lr{lr_text(lr)}"
+
+
+def steps_tag(tag: str, steps: int) -> str:
+    """A pretraining's tag and its steps: ``exploreref87k``, ``exploreref-lr3e-4-137k``."""
+    return f"{tag}{'-' if tag[-1].isdigit() else ''}{int(steps) // 1000}k"
 
 
 #: How ``init_from_export`` records a movement pretraining's transfer into another variant.

@@ -31,6 +31,17 @@ def _rate(text: str) -> float:
     return rate
 
 
+def _step_size(text: str) -> float:
+    """A learning rate, in (0, 1)."""
+    try:
+        lr = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0 < lr < 1:
+        raise argparse.ArgumentTypeError(f"a step size in (0, 1), e.g. 3e-4; got {text}")
+    return lr
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the RL subcommands (each sets ``func``); imports torch and SB3 (for their choices)."""
     from evl_bench.env.explore import EXPLORE_REWARDS
@@ -61,6 +72,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--n-envs", type=int, help="training environments (default: the scale's)")
     p.add_argument("--n-steps", type=int, help="rollout length per env (batch = n_steps * n_envs)")
     p.add_argument("--minibatch-size", type=int, help="PPO minibatch size (default: the scale's)")
+    p.add_argument(
+        "--learning-rate", type=_step_size, help="PPO's Adam step size (default: the paper's, 1e-4); a "
+        "resumed run keeps its own, another starts from its export with --init-from",
+    )  # fmt: skip
     p.add_argument("--max-steps", type=int, help="episode length in training")
     p.add_argument("--backbone-weights", help="F_t backbone weights (torchvision ResNet state_dict or ours)")
     p.add_argument(
@@ -156,7 +171,7 @@ def _train_rl(args: argparse.Namespace) -> None:
 
     keys = (
         "variant", "out_dir", "task_id", "env_factory", "env_preset", "total_timesteps", "n_envs", "n_steps",
-        "minibatch_size", "max_steps", "backbone_weights", "movement_policy", "vec_env", "checkpoint_every",
+        "minibatch_size", "learning_rate", "max_steps", "backbone_weights", "movement_policy", "vec_env", "checkpoint_every",
         "seed", "device",
     )  # fmt: skip
     changes = {k: getattr(args, k) for k in keys}

@@ -39,6 +39,7 @@ from evl_bench.rl.checkpoints import (
     load_policy,
     locate_checkpoint,
     read_policy_checkpoint,
+    steps_tag,
 )
 from evl_bench.rl.features import FeatureExtractor
 from evl_bench.rl.policy import predict_step
@@ -97,13 +98,14 @@ def pretraining_meta(path: str | Path) -> tuple[Path, Path, dict]:
 
 
 def pretraining_name(meta: dict, zip_path: Path) -> str:
-    """A pretraining's part of an agent name: ``explore<k>k`` / ``exploreref<k>k`` (by its reward), or
+    """A pretraining's part of an agent name: ``explore<k>k`` / ``exploreref<k>k`` (by its reward; with
+    ``-lr3e-4-`` before the steps at another learning rate, ``checkpoints.explore_tag``), or
     ``bc<expert><k>k<epochs>ep`` for a behaviour cloning."""
     bc = meta.get("imitation")
     if bc:
         return f"bc{bc['expert_name']}{int(bc['demo_steps']) // 1000}k" + epochs_tag(bc, "")
     steps = meta.get("exported_from", {}).get("num_timesteps")
-    return f"{explore_tag(meta['config'])}{int(steps if steps is not None else _steps(zip_path)) // 1000}k"
+    return steps_tag(explore_tag(meta["config"]), int(steps if steps is not None else _steps(zip_path)))
 
 
 def is_pretrained_ref(ref: str | None) -> bool:

@@ -43,6 +43,7 @@ from evl_bench.loader import load_ref
 from evl_bench.rl.checkpoints import (
     BACKBONE_FILE,
     CURVES,
+    DEFAULT_LEARNING_RATE,
     LATEST,
     META_FILE,
     MOVER_DIR,
@@ -82,7 +83,7 @@ class TrainConfig:
     n_steps: int = 256  # rollout per env; n_steps * n_envs = 512 = the paper's batch
     minibatch_size: int = 128
     n_epochs: int = 4
-    learning_rate: float = 1e-4  # Adam
+    learning_rate: float = DEFAULT_LEARNING_RATE  # Adam (the paper's 1e-4)
     gamma: float = 0.99
     gae_lambda: float = 0.95
     clip_range: float = 0.2
@@ -411,8 +412,8 @@ def init_from_export(
 
 
 def check_run_setup(cfg: TrainConfig, out: Path, resuming: bool, init_from: str | Path | None) -> None:
-    """Before anything is written or built: a resumed run keeps its variant, reward and movement
-    policy; a ``learnt_perception`` run has a movement policy, and one on a pretraining's path starts
+    """Before anything is written or built: a resumed run keeps its variant, reward, learning rate and
+    movement policy; a ``learnt_perception`` run has a movement policy, and one on a pretraining's path starts
     from that pretraining (``--init-from`` it), so that its name says what it is."""
     variant = get_variant(cfg.variant)
     if variant.fixed_movement and not cfg.movement_policy:
@@ -424,6 +425,12 @@ def check_run_setup(cfg: TrainConfig, out: Path, resuming: bool, init_from: str 
         if old["variant"] != cfg.variant:
             raise RunSetupError(f"{out} holds variant {old['variant']!r}, asked to resume {cfg.variant!r}")
         check_same_reward(old, cfg, out)
+        lr = float(old.get("learning_rate", DEFAULT_LEARNING_RATE))
+        if lr != cfg.learning_rate:  # the checkpoint would go on at its own rate whatever was asked
+            raise RunSetupError(
+                f"{out} trains at --learning-rate {lr:g}: resume it with that, or start another run "
+                f"from its export with --init-from at {cfg.learning_rate:g}"
+            )
         was, now = old.get("movement_policy"), cfg.movement_policy
         if variant.fixed_movement and (is_pretrained_ref(was) != is_pretrained_ref(now) or (
             not is_pretrained_ref(now) and was != now
