@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable
 
 #: One line per subcommand (``evl-bench --help`` shows them without importing torch).
 SUMMARIES = {
@@ -20,26 +21,23 @@ def _parser(subparsers: argparse._SubParsersAction, name: str) -> argparse.Argum
     return subparsers.add_parser(name, help=SUMMARIES[name], description=SUMMARIES[name] + ".")
 
 
-def _rate(text: str) -> float:
-    """An initial perception probability, in (0, 0.5)."""
-    try:
-        rate = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not 0 < rate < 0.5:
-        raise argparse.ArgumentTypeError(f"a probability in (0, 0.5), e.g. 0.1; got {text}")
-    return rate
+def _open_interval(low: float, high: float, what: str, example: str) -> Callable[[str], float]:
+    """An argparse type: a number strictly between ``low`` and ``high``."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        if not low < value < high:
+            raise argparse.ArgumentTypeError(f"{what} in ({low:g}, {high:g}), e.g. {example}; got {text}")
+        return value
+
+    return parse
 
 
-def _step_size(text: str) -> float:
-    """A learning rate, in (0, 1)."""
-    try:
-        lr = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not 0 < lr < 1:
-        raise argparse.ArgumentTypeError(f"a step size in (0, 1), e.g. 3e-4; got {text}")
-    return lr
+_rate = _open_interval(0, 0.5, "a probability", "0.1")  # an initial perception probability
+_step_size = _open_interval(0, 1, "a step size", "3e-4")  # a learning rate
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
