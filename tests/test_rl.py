@@ -389,6 +389,52 @@ def test_training_continues_from_an_export_when_the_run_folder_is_lost(tmp_path,
         train(bad, init_from=tmp_path / "export")
 
 
+def test_a_training_annotation_cost_replaces_the_tasks_only(tmp_path):
+    plain, cheap = build_env(tiny(tmp_path)), build_env(tiny(tmp_path, eps_ann=0.002))
+    plain.reset(seed=3)
+    cheap.reset(seed=3)
+    for action in [ANNOTATE, 0, COLLECT, ANNOTATE, 1]:
+        _, r_plain, _, _, i_plain = plain.step(action)
+        _, r_cheap, _, _, i_cheap = cheap.step(action)
+        assert r_cheap - r_plain == pytest.approx(0.008 if action == ANNOTATE else 0.0, abs=1e-12)
+        assert i_cheap["reward_terms"] == {
+            **i_plain["reward_terms"], "annotation_penalty": -0.002 if action == ANNOTATE else 0.0
+        }  # fmt: skip
+
+
+def test_a_branch_at_another_annotation_cost_trains_with_it_and_is_named_apart(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    from evl_bench.rl.checkpoints import export_policy
+
+    train(tiny(tmp_path, total_timesteps=64))
+    export_policy(tmp_path / "run", tmp_path / "export")
+    branch = tiny(tmp_path, out_dir=str(tmp_path / "branch"), total_timesteps=128, eps_ann=0.002)
+    train(branch, init_from=tmp_path / "export")
+    rows = list(csv.DictReader((tmp_path / "branch" / "curves.csv").open()))
+    assert [int(r["timesteps"]) for r in rows] == [64, 64, 128, 128]  # the source's 2 envs' episodes, then its own
+    for row in rows:
+        cost = 0.002 if int(row["timesteps"]) > 64 else 0.01
+        assert float(row["r_annotation_penalty"]) == pytest.approx(-cost * int(row["n_annotate"]))
+    assert any(int(r["n_annotate"]) for r in rows[2:])
+    export_policy(tmp_path / "branch", tmp_path / "branch-export")
+    assert (
+        json.loads((tmp_path / "branch-export" / "rl_meta.json").read_text())["name"] == "rl-full-eps2e-3-0k"
+    )
+    with pytest.raises(ValueError, match="trains with --eps-ann 0.002: resume it with that"):
+        train(tiny(tmp_path, out_dir=str(tmp_path / "branch"), total_timesteps=160), resume=True)
+    with pytest.raises(ValueError, match="trains with the task's eps_ann"):
+        train(tiny(tmp_path, total_timesteps=96, eps_ann=0.005), resume=True)
+    run = subprocess.run(
+        [sys.executable, "-m", "evl_bench.cli", "train-rl", "--variant", "explore_pretrain", "--eps-ann", "0.005",
+         "--out", str(tmp_path / "x")],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert run.returncode == 2 and "never annotates" in run.stderr and "Traceback" not in run.stderr
+
+
 def test_agent_keeps_lstm_state_within_an_episode(tmp_path):
     train(tiny(tmp_path, total_timesteps=64))
     agent = RLAgent(tmp_path / "run")

@@ -82,7 +82,8 @@ def default_export_name(meta: dict, steps: int, run: Path | None = None) -> str:
     its own step count starts at 0, so it must not share ``rl-full-20k`` with the original run); one on
     a movement pretraining's path (kept in ``run/movement``) ``rl-learnt-perception-explore33k-<k>k``. A
     behaviour-cloned pretraining is ``rl-bc-<expert>-<k demonstration steps>k-<epochs>ep`` and its
-    fine-tunings ``rl-full-bc<expert><k>k<epochs>ep-<k>k``."""
+    fine-tunings ``rl-full-bc<expert><k>k<epochs>ep-<k>k``. Its own training settings apart from the
+    paper's follow (``training_tag``: ``rl-full-explore33k-eps5e-3-40k``)."""
     variant = meta["variant"]["name"].replace("_", "-")
     if meta["variant"].get("explore_pretrain"):
         tag = explore_tag(meta["config"])  # another reward than eq. 4 or another step size: another policy
@@ -102,6 +103,8 @@ def default_export_name(meta: dict, steps: int, run: Path | None = None) -> str:
         start = init.get("imitation")
         how = f"bc{start['expert_name']}" if start else init.get("explore_tag", "explore")
         variant += f"-{steps_tag(how, int(init['num_timesteps']))}" + (epochs_tag(start, "") if start else "")
+    if not meta["variant"].get("explore_pretrain"):
+        variant += training_tag(meta["config"])
     return f"rl-{variant}-{steps // 1000}k"
 
 
@@ -123,6 +126,17 @@ def explore_tag(config: dict) -> str:
     tag = "explore" if reward == "exploration" else "exploreref"
     lr = float(config.get("learning_rate", DEFAULT_LEARNING_RATE))
     return tag if lr == DEFAULT_LEARNING_RATE else f"{tag}-lr{lr_text(lr)}"
+
+
+def training_tag(config: dict) -> str:
+    """A run's own training settings apart from the paper's, as a name part before its steps:
+    ``-lr3e-4`` (PPO's step size), ``-eps5e-3`` (Annotate's training cost, ``--eps-ann``). A movement
+    pretraining's step size is in its ``explore_tag`` instead (it names the pretraining wherever used)."""
+    lr = float(config.get("learning_rate", DEFAULT_LEARNING_RATE))
+    eps = config.get("eps_ann")
+    return ("" if lr == DEFAULT_LEARNING_RATE else f"-lr{lr_text(lr)}") + (
+        "" if eps is None else f"-eps{lr_text(float(eps))}"
+    )
 
 
 def steps_tag(tag: str, steps: int) -> str:

@@ -74,6 +74,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--learning-rate", type=_step_size, help="PPO's Adam step size (default: the paper's, 1e-4); a "
         "resumed run keeps its own, another starts from its export with --init-from",
     )  # fmt: skip
+    p.add_argument(
+        "--eps-ann", type=_step_size, help="training only: what an Annotate costs in the perception reward "
+        "(eq. 2) in place of the task's eps_ann (0.01); evaluation is unchanged",
+    )  # fmt: skip
     p.add_argument("--max-steps", type=int, help="episode length in training")
     p.add_argument("--backbone-weights", help="F_t backbone weights (torchvision ResNet state_dict or ours)")
     p.add_argument(
@@ -169,7 +173,7 @@ def _train_rl(args: argparse.Namespace) -> None:
 
     keys = (
         "variant", "out_dir", "task_id", "env_factory", "env_preset", "total_timesteps", "n_envs", "n_steps",
-        "minibatch_size", "learning_rate", "max_steps", "backbone_weights", "movement_policy", "vec_env", "checkpoint_every",
+        "minibatch_size", "learning_rate", "eps_ann", "max_steps", "backbone_weights", "movement_policy", "vec_env", "checkpoint_every",
         "seed", "device",
     )  # fmt: skip
     changes = {k: getattr(args, k) for k in keys}
@@ -179,6 +183,8 @@ def _train_rl(args: argparse.Namespace) -> None:
         if args.variant != "explore_pretrain":
             args.parser.error("--explore-reward is the explore_pretrain variant's (its explore env's reward)")
         changes["env_overrides"] = {**SCALES[args.scale].env_overrides, "reward": args.explore_reward}
+    if args.eps_ann is not None and args.variant == "explore_pretrain":
+        args.parser.error("--eps-ann is a perception reward's: the explore_pretrain variant never annotates")
     cfg = make_config(args.scale, **changes)
     rates = dict(BOUNCE_VAL_RATES)
     for action, rate in ((ANNOTATE, args.init_annotate_rate), (COLLECT, args.init_collect_rate)):

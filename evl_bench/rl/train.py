@@ -84,6 +84,7 @@ class TrainConfig:
     minibatch_size: int = 128
     n_epochs: int = 4
     learning_rate: float = DEFAULT_LEARNING_RATE  # Adam (the paper's 1e-4)
+    eps_ann: float | None = None  # training only: what an Annotate costs in eq. 2 (None: the task's, 0.01)
     gamma: float = 0.99
     gae_lambda: float = 0.95
     clip_range: float = 0.2
@@ -167,6 +168,25 @@ class EpisodeStats(gym.Wrapper):
         return obs, reward, terminated, truncated, info
 
 
+class AnnotationCost(gym.Wrapper):
+    """Training only: each Annotate costs ``eps`` in place of the task's ``eps_ann`` (eq. 2's penalty).
+    The reward and ``info["reward_terms"]["annotation_penalty"]`` say so; every other term is the env's
+    (an Annotate that did nothing, as past a budget, has no penalty to replace)."""
+
+    def __init__(self, env: gym.Env, eps: float):
+        super().__init__(env)
+        self.eps = eps
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        terms = info.get("reward_terms") or {}
+        was = float(terms.get("annotation_penalty", 0.0))
+        if was:
+            reward = float(reward) - was - self.eps
+            info = {**info, "reward_terms": {**terms, "annotation_penalty": -self.eps}}
+        return obs, reward, terminated, truncated, info
+
+
 def env_overrides(cfg: TrainConfig, variant: Variant) -> dict[str, Any]:
     """The keyword overrides passed to the env factory for a config and variant."""
     out: dict[str, Any] = {
@@ -198,8 +218,8 @@ def backbone_path(cfg: TrainConfig) -> Path:
 
 
 def build_env(cfg: TrainConfig) -> gym.Env:
-    """One training env: task env (with F_t when the variant has phi_res) -> episode stats -> variant's
-    actions -> the policy's observation keys."""
+    """One training env: task env (with F_t when the variant has phi_res) -> Annotate's training cost
+    (``eps_ann``, if set) -> episode stats -> variant's actions -> the policy's observation keys."""
     torch.set_num_threads(cfg.torch_threads)  # also in SubprocVecEnv workers (their perception uses torch)
     variant = get_variant(cfg.variant)
     overrides = env_overrides(cfg, variant)
@@ -214,6 +234,8 @@ def build_env(cfg: TrainConfig) -> gym.Env:
     if privileged:  # the movement policy's (the space filler's floor plan); the policy never sees it
         overrides["privileged"] = privileged
     env = load_ref(env_factory_ref(cfg), "the env factory")(cfg.task_id, **overrides)
+    if cfg.eps_ann is not None:
+        env = AnnotationCost(env, cfg.eps_ann)
     env = EpisodeStats(env)
     env = AdaptedActions(env, ActionAdapter(variant, movement))
     keys = policy_observation_keys(variant.use_phi_img, variant.use_phi_res, variant.use_propagated)
@@ -412,8 +434,8 @@ def init_from_export(
 
 
 def check_run_setup(cfg: TrainConfig, out: Path, resuming: bool, init_from: str | Path | None) -> None:
-    """Before anything is written or built: a resumed run keeps its variant, reward, learning rate and
-    movement policy; a ``learnt_perception`` run has a movement policy, and one on a pretraining's path starts
+    """Before anything is written or built: a resumed run keeps its variant, reward, learning rate,
+    annotation cost and movement policy; a ``learnt_perception`` run has a movement policy, and one on a pretraining's path starts
     from that pretraining (``--init-from`` it), so that its name says what it is."""
     variant = get_variant(cfg.variant)
     if variant.fixed_movement and not cfg.movement_policy:
@@ -431,6 +453,12 @@ def check_run_setup(cfg: TrainConfig, out: Path, resuming: bool, init_from: str 
                 f"{out} trains at --learning-rate {lr:g}: resume it with that, or start another run "
                 f"from its export with --init-from at {cfg.learning_rate:g}"
             )
+        if old.get("eps_ann") != cfg.eps_ann:
+            asked = "the task's" if cfg.eps_ann is None else f"{cfg.eps_ann:g}"
+            raise RunSetupError(
+                f"{out} trains with {_eps_flag(old.get('eps_ann'))}: resume it with that, or start another "
+                f"run from its export with --init-from at {asked}"
+            )
         was, now = old.get("movement_policy"), cfg.movement_policy
         if variant.fixed_movement and (is_pretrained_ref(was) != is_pretrained_ref(now) or (
             not is_pretrained_ref(now) and was != now
@@ -440,6 +468,10 @@ def check_run_setup(cfg: TrainConfig, out: Path, resuming: bool, init_from: str 
         raise RunSetupError(
             f"a {cfg.variant} run on a pretraining's path starts from it: add --init-from {cfg.movement_policy}"
         )
+
+
+def _eps_flag(eps: float | None) -> str:
+    return "the task's eps_ann (no --eps-ann)" if eps is None else f"--eps-ann {eps:g}"
 
 
 def check_same_reward(old: Mapping[str, Any], cfg: TrainConfig, where: str | Path) -> None:
