@@ -414,7 +414,8 @@ def test_a_branch_at_another_annotation_cost_trains_with_it_and_is_named_apart(t
     branch = tiny(tmp_path, out_dir=str(tmp_path / "branch"), total_timesteps=128, eps_ann=0.002)
     train(branch, init_from=tmp_path / "export")
     rows = list(csv.DictReader((tmp_path / "branch" / "curves.csv").open()))
-    assert [int(r["timesteps"]) for r in rows] == [64, 64, 128, 128]  # the source's 2 envs' episodes, then its own
+    # the source's episodes (2 envs), then its own
+    assert [int(r["timesteps"]) for r in rows] == [64, 64, 128, 128]
     for row in rows:
         cost = 0.002 if int(row["timesteps"]) > 64 else 0.01
         assert float(row["r_annotation_penalty"]) == pytest.approx(-cost * int(row["n_annotate"]))
