@@ -426,6 +426,11 @@ def test_a_branch_at_another_annotation_cost_trains_with_it_and_is_named_apart(t
     )
     with pytest.raises(ValueError, match="trains with --eps-ann 0.002: resume it with that"):
         train(tiny(tmp_path, out_dir=str(tmp_path / "branch"), total_timesteps=160), resume=True)
+    with pytest.raises(ValueError, match=r"\(eps2e-3 in its name\): continue it with the same"):
+        train(
+            tiny(tmp_path, out_dir=str(tmp_path / "branch2"), total_timesteps=160),
+            init_from=tmp_path / "branch-export",
+        )
     with pytest.raises(ValueError, match="trains with the task's eps_ann"):
         train(tiny(tmp_path, total_timesteps=96, eps_ann=0.005), resume=True)
     run = subprocess.run(

@@ -403,6 +403,11 @@ def test_a_branch_at_another_learning_rate_trains_at_it_and_is_named_apart(tmp_p
         json.loads((tmp_path / "ft-export" / "rl_meta.json").read_text())["name"]
         == "rl-full-explore-lr3e-4-0k-0k"
     )
+    with pytest.raises(ValueError, match=r"\(lr3e-4 in its name\): continue it with the same"):
+        train(
+            fake(tmp_path, "branch2", variant="explore_pretrain", total_timesteps=96),
+            init_from=tmp_path / "branch-export",
+        )
     # resumed at its own rate only: the checkpoint would go on at 3e-4 whatever was asked
     with pytest.raises(ValueError, match="trains at --learning-rate 0.0003: resume it with that"):
         train(fake(tmp_path, "branch", variant="explore_pretrain", total_timesteps=96), resume=True)

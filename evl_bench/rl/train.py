@@ -54,6 +54,7 @@ from evl_bench.rl.checkpoints import (
     last_wall_s,
     locate_checkpoint,
     read_policy_checkpoint,
+    training_tag,
     truncate_curves,
 )
 from evl_bench.rl.features import FeatureExtractor, default_backbone_path
@@ -389,6 +390,12 @@ def init_from_export(
         )
     if source == cfg.variant:
         check_same_reward(meta["config"], cfg, export_dir)
+        theirs, ours = training_tag(meta["config"]), training_tag(asdict(cfg))
+        if theirs and theirs != ours:  # a branch goes on as it was: its name could not tell the two apart
+            raise RunSetupError(
+                f"{export_dir} was trained at other settings than the paper's ({theirs[1:]} in its name): "
+                "continue it with the same --learning-rate and --eps-ann"
+            )
         if (run / MOVER_DIR / META_FILE).is_file():  # a learnt_perception export: on the same path only
             theirs = json.loads((run / MOVER_DIR / META_FILE).read_text()).get("kept_digest")
             ours = json.loads((out / MOVER_DIR / META_FILE).read_text()).get("kept_digest")
