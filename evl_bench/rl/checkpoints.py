@@ -123,20 +123,21 @@ def explore_tag(config: dict) -> str:
     ``exploreref`` (the explore env's ``reference_seen``); ``-lr3e-4`` after it if it was trained at
     another learning rate than ``DEFAULT_LEARNING_RATE`` (another branch of the same pretraining)."""
     reward = (config.get("env_overrides") or {}).get("reward", "exploration")
-    tag = "explore" if reward == "exploration" else "exploreref"
+    return ("explore" if reward == "exploration" else "exploreref") + _lr_part(config)
+
+
+def _lr_part(config: dict) -> str:
+    """``-lr3e-4`` for a run at another step size than ``DEFAULT_LEARNING_RATE``, else nothing."""
     lr = float(config.get("learning_rate", DEFAULT_LEARNING_RATE))
-    return tag if lr == DEFAULT_LEARNING_RATE else f"{tag}-lr{lr_text(lr)}"
+    return "" if lr == DEFAULT_LEARNING_RATE else f"-lr{lr_text(lr)}"
 
 
 def training_tag(config: dict) -> str:
     """A run's own training settings apart from the paper's, as a name part before its steps:
     ``-lr3e-4`` (PPO's step size), ``-eps5e-3`` (Annotate's training cost, ``--eps-ann``). A movement
     pretraining's step size is in its ``explore_tag`` instead (it names the pretraining wherever used)."""
-    lr = float(config.get("learning_rate", DEFAULT_LEARNING_RATE))
     eps = config.get("eps_ann")
-    return ("" if lr == DEFAULT_LEARNING_RATE else f"-lr{lr_text(lr)}") + (
-        "" if eps is None else f"-eps{lr_text(float(eps))}"
-    )
+    return _lr_part(config) + ("" if eps is None else f"-eps{lr_text(float(eps))}")
 
 
 def steps_tag(tag: str, steps: int) -> str:
