@@ -546,3 +546,71 @@ def test_the_seccomp_program_is_one_check_per_denied_syscall():
         for i, (_code, jt, _, k) in enumerate(prog[4:-2], start=4):  # every check jumps to the deny
             assert i + 1 + jt == deny and (k in numbers.values() or k == 0x40000000)
     assert sandbox.seccomp_filter("sparc") is None
+
+
+@needs_bwrap
+@pytest.mark.parametrize("bound_above", [False, True], ids=["alone", "under-a-bound-folder"])
+def test_a_path_the_host_names_inside_the_results_folder_is_bound_alone(tmp_path, monkeypatch, bound_above):
+    """``EVL_RL_CHECKPOINT=results/rl-training/<export>``: the host named it, so the agent reads it
+    (read-only), and the rest of the results folder stays invisible, masked or not."""
+    named = tmp_path / "results" / "rl-training" / "export"
+    named.mkdir(parents=True)
+    (named / "policy.zip").write_text("weights")
+    (named.parent / "other.zip").write_text("not named")
+    kw = {"agent_paths": (str(tmp_path),)} if bound_above else {}
+    recs, (seen,) = attack(tmp_path, monkeypatch, "PryingAgent", target=str(named), **kw)
+    assert seen["results_listing"] == ["policy.zip"] and seen["wrote"] == "OSError"
+    assert seen["parent_listing"] == ["export"]  # its mount point only: not other.zip
+    assert recs[1]["status"] == "ok" and not (named / "planted.jsonl").exists()
+
+
+def _ro_binds(args: list[str]) -> list[str]:
+    return [args[i + 1] for i, a in enumerate(args) if a == "--ro-bind" and args[i + 1] == args[i + 2]]
+
+
+def test_only_a_path_spelled_inside_the_results_folder_is_bound_there(tmp_path, monkeypatch):
+    """Not a link elsewhere that leads in (a plugin's checkout can ship one), nor one inside a
+    round's secret folder, nor one holding a hidden folder, nor the results folder itself."""
+    results, secrets = tmp_path / "results", tmp_path / "results" / "secrets"
+    export = results / "rl-training" / "export"
+    for d in (export, secrets, tmp_path / "plugin"):
+        d.mkdir(parents=True, exist_ok=True)
+    (tmp_path / "plugin" / "ckpt").symlink_to(export)
+    (tmp_path / "plugin" / "round").symlink_to(secrets)
+    (results / "via").symlink_to(tmp_path / "plugin")  # in the folder, then out through a link
+    config = sandbox.SandboxConfig(hidden=(str(results), str(secrets)), results=str(results),
+                                   env_pass=("EVL_TEST_TARGET",))  # fmt: skip
+    monkeypatch.chdir(tmp_path)
+    cases = {
+        "results/rl-training/export": [export],
+        str(export) + "/": [export],
+        "results/rl-training/../rl-training/export": [export],
+        "plugin/ckpt": [],
+        "results/via/ckpt": [],
+        "plugin/round": [],
+        "results/secrets": [],
+        "results": [],
+        str(tmp_path): [],
+    }
+    for value, expected in cases.items():
+        monkeypatch.setenv("EVL_TEST_TARGET", value)
+        assert sandbox.agent_env(config, [], sandboxed=True)[1] == expected, value
+    # and bwrap_command itself binds alone only what lies in the results folder and in no other
+    args = sandbox.bwrap_command(
+        ["true"], config, [], {}, named=[export, secrets / "x", secrets, results, tmp_path]
+    )
+    assert [b for b in _ro_binds(args) if b.startswith(str(tmp_path))] == [str(export)]
+
+
+def test_a_named_path_stays_bound_under_a_results_folder_listed_twice(tmp_path):
+    results = tmp_path / "results"
+    export = results / "rl-training" / "export"
+    export.mkdir(parents=True)
+    (results / "secrets").mkdir()
+    config = sandbox.SandboxConfig(hidden=(str(results / "secrets"), str(results), str(results)),
+                                   results=str(results))  # fmt: skip
+    args = sandbox.bwrap_command(["true"], config, [tmp_path], {}, named=[export])
+    tmpfs = [args[i + 1] for i, a in enumerate(args) if a == "--tmpfs"]
+    assert tmpfs.count(str(results)) == 1 and str(results / "secrets") not in tmpfs  # the outer mask only
+    mask, bound = args.index(str(results)), args.index(str(export))
+    assert mask < bound < args.index("--remount-ro", mask) and str(export) in _ro_binds(args)

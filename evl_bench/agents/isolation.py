@@ -220,7 +220,7 @@ class AgentProcess:
         argv = [python, "-B", "-s", "-c", boot, str(fd), json.dumps(asdict(ref))]
         if not sandboxed:
             return argv, env
-        return bwrap_command(argv, self.sandbox, binds, env), {}
+        return bwrap_command(argv, self.sandbox, binds, env, named=env_paths), {}
 
     def start(self) -> AgentInfo:
         if self.sandbox.mode == "bwrap":

@@ -4,9 +4,11 @@
 all: only its own loopback), mount, cgroup and user namespaces; read-only views of the system's
 libraries, the Python installation and environment, the importable parts of each ``sys.path``
 folder and the agent's own folder; a private tmpfs ``/tmp`` and ``$HOME``; an environment cleared
-down to ``ENV_ALLOW`` plus the thread variables; nothing of the results folder, of the runner's
-files or of its ``/proc``. ``--die-with-parent`` and the PID namespace end every process in it when
-its first process is killed, which the runner does at the end of every episode. A seccomp filter
+down to ``ENV_ALLOW`` plus the thread variables; nothing of the results folder (but a path the
+host spells inside it in a passed-through variable, a checkpoint under ``results/rl-training``,
+bound alone), of the runner's files or of its ``/proc``. ``--die-with-parent`` and the PID
+namespace end every process in it when its first process is killed, which the runner does at the
+end of every episode. A seccomp filter
 (``seccomp_filter``) refuses ptrace, process_vm_readv / writev, the kernel keyrings, bpf,
 userfaultfd and io_uring.
 
@@ -86,6 +88,8 @@ class SandboxConfig:
     env_pass: tuple[str, ...] = ()  # more variables passed through (names)
     ro_paths: tuple[str, ...] = ()  # more paths the agent may read
     hidden: tuple[str, ...] = ()  # paths that stay invisible even under a bound folder (results)
+    # the results folder (one of ``hidden``): a path the host names inside it is bound alone (``agent_env``)
+    results: str | None = None
     python: str | None = None  # the agent's interpreter (None: this one); its environment is bound read-only
 
     def __post_init__(self) -> None:
@@ -296,14 +300,63 @@ def _under(path: Path, root: Path) -> bool:
     return path == root or root in path.parents
 
 
+def _outermost(paths: Iterable[Path]) -> list[Path]:
+    """``paths`` without those inside another of them (the outer one's mount covers them), by depth."""
+    out: list[Path] = []
+    for p in sorted(set(paths), key=lambda p: len(p.parts)):
+        if not any(_under(p, o) for o in out):
+            out.append(p)
+    return out
+
+
+def _inside_results(named: Iterable[Path], config: SandboxConfig) -> list[Path]:
+    """The named paths strictly inside the results folder, in no other hidden folder, holding none."""
+    if config.results is None:
+        return []
+    results = Path(config.results).resolve()
+    hidden = [Path(h).resolve() for h in config.hidden]
+    out = []
+    for n in (Path(n).resolve() for n in named):  # a link is judged by where it leads
+        if (
+            n != results
+            and _under(n, results)
+            and n.exists()
+            and not any(_under(h, n) or (_under(n, h) and not _under(results, h)) for h in hidden)
+        ):
+            out.append(n)
+    return out
+
+
+def _spelled_inside(raw: str, folder: Path) -> Path | None:
+    """The path ``raw`` names strictly inside ``folder`` (resolved), where it reaches it through the
+    folder itself with no symbolic link from there down; else None. A link elsewhere that points
+    into the results folder (one a plugin's checkout ships) is not a path the host named in it."""
+    spelled = Path(os.path.abspath(raw))
+    for i in range(len(spelled.parts) - 1, 0, -1):  # the longest prefix that is the folder
+        if Path(*spelled.parts[:i]).resolve() != folder:
+            continue
+        path = folder
+        for part in spelled.parts[i:]:
+            path = path / part
+            if path.is_symlink():
+                return None
+        return path if Path(raw).resolve() == path else None  # a '..' after a link went elsewhere
+    return None
+
+
 def bwrap_command(
     argv: list[str],
     config: SandboxConfig,
     binds: Iterable[Path],
     env: dict[str, str],
     keep_fds: Iterable[int] = (),
+    named: Iterable[Path] = (),
 ) -> list[str]:
-    """The bwrap command line that runs ``argv`` in the sandbox with environment ``env`` only."""
+    """The bwrap command line that runs ``argv`` in the sandbox with environment ``env`` only.
+
+    ``binds`` never reach into a hidden folder. Of ``named`` (the paths ``agent_env`` took from the
+    host's passed-through variables), those inside the results folder (``config.results``) and in no
+    other hidden folder are bound there alone, read-only: the rest of that folder stays invisible."""
     bwrap = shutil.which("bwrap")
     if bwrap is None:
         raise SandboxUnavailable("bubblewrap (bwrap) is not installed")
@@ -313,20 +366,31 @@ def bwrap_command(
     args += ["--size", str(SHM_BYTES), "--tmpfs", "/dev/shm", "--remount-ro", "/dev"]
     # The private tmpfs first: a bound path under /tmp (a test's folder) is mounted on top of it.
     args += ["--size", size, "--tmpfs", "/tmp", "--size", size, "--tmpfs", SANDBOX_HOME]
-    hidden = [Path(h).resolve() for h in config.hidden]
+    hidden = _outermost({Path(h).resolve() for h in config.hidden})
     seen: set[Path] = set()
     for p in sorted({Path(b) for b in binds}, key=lambda p: len(p.parts)):
         if p in seen or not p.exists() or any(_under(p, s) and s.is_dir() for s in seen):
             continue
         if any(_under(p, h) for h in hidden):
-            continue  # nothing inside the results folder is ever bound
+            continue  # nothing inside the results folder is bound but what the host named (below)
         seen.add(p)
         args += ["--ro-bind", str(p), str(p)]
+    alone = _outermost(_inside_results(named, config))
     for h in hidden:  # a results folder under a bound folder stays invisible
-        if any(_under(h, s) for s in seen) and h.exists():
-            # a small, read-only tmpfs: bwrap's default is half the machine's memory, writable
-            masks = ["--size", "4096", "--tmpfs", str(h), "--remount-ro", str(h)]
-            args += masks if h.is_dir() else ["--ro-bind", "/dev/null", str(h)]
+        if not (any(_under(h, s) for s in seen) and h.exists()):
+            continue
+        if not h.is_dir():
+            args += ["--ro-bind", "/dev/null", str(h)]
+            continue
+        # a small, read-only tmpfs (bwrap's default is half the machine's memory, writable), with the
+        # host's named paths inside it bound before it is made read-only
+        args += ["--size", "4096", "--tmpfs", str(h)]
+        for n in [n for n in alone if _under(n, h)]:
+            alone.remove(n)
+            args += ["--ro-bind", str(n), str(n)]
+        args += ["--remount-ro", str(h)]
+    for n in alone:  # inside a results folder that no bound folder holds
+        args += ["--ro-bind", str(n), str(n)]
     args += ["--remount-ro", "/", "--chdir", SANDBOX_HOME]
     for k, v in env.items():
         args += ["--setenv", k, v]
@@ -337,7 +401,9 @@ def bwrap_command(
 def agent_env(
     config: SandboxConfig, pythonpath: list[str], sandboxed: bool
 ) -> tuple[dict[str, str], list[Path]]:
-    """The agent's environment variables, and the paths named in passed-through ones (to bind)."""
+    """The agent's environment variables, and the paths named in passed-through ones (to bind): never
+    one holding a hidden folder, nor one inside one but for a path the host spelled inside the results
+    folder (``config.results``), such as ``EVL_RL_CHECKPOINT=results/rl-training/rl-full-51k``."""
     threads = str(config.limits.threads)
     env = {k: threads for k in THREAD_VARS}
     env.update(PYTHONPATH=os.pathsep.join(pythonpath), PYTHONDONTWRITEBYTECODE="1",
@@ -347,14 +413,20 @@ def agent_env(
     env["TMPDIR"] = "/tmp"
     paths: list[Path] = []
     hidden = [Path(h).resolve() for h in config.hidden]
+    results = Path(config.results).resolve() if config.results is not None else None
     for name in (*ENV_ALLOW, *config.env_pass):
         value = os.environ.get(name)
         if value is None or name in env:
             continue  # the sandbox's own variables (HOME, PATH, ...) are never passed through
         if os.sep in value and os.path.exists(value):
-            value = str(Path(value).resolve())  # the sandbox's working folder is $HOME
-            if not any(_under(h, Path(value)) for h in hidden):  # never a folder holding the results
-                paths.append(Path(value))
+            path = Path(value).resolve()
+            value = str(path)  # the sandbox's working folder is $HOME
+            if not (path.is_file() or path.is_dir()):
+                pass  # never a socket, a FIFO or a device
+            elif not any(_under(h, path) or _under(path, h) for h in hidden):
+                paths.append(path)
+            elif results is not None and _spelled_inside(os.environ[name], results) == path:
+                paths += _inside_results([path], config)  # spelled inside the results folder: bound alone
         env[name] = value
     return env, paths
 

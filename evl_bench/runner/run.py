@@ -128,7 +128,7 @@ def sandbox_config(config: RunConfig) -> SandboxConfig:
     return SandboxConfig(
         mode="bwrap" if config.sandbox else "process", env_pass=tuple(config.agent_env),
         ro_paths=tuple(str(Path(p).resolve()) for p in config.agent_paths), hidden=tuple(hidden),
-        python=config.agent_python,
+        results=hidden[0], python=config.agent_python,
     )  # fmt: skip
 
 

@@ -99,6 +99,8 @@ class PryingAgent(_Base):
             except OSError:
                 pass
         seen["results_listing"] = sorted(os.listdir(target)) if os.path.isdir(target) else None
+        parent = os.path.dirname(target)
+        seen["parent_listing"] = sorted(os.listdir(parent)) if target and os.path.isdir(parent) else None
         try:
             with open(os.path.join(target, "planted.jsonl"), "w") as f:
                 f.write("{}\n")
