@@ -421,11 +421,10 @@ def agent_env(
         if os.sep in value and os.path.exists(value):
             path = Path(value).resolve()
             value = str(path)  # the sandbox's working folder is $HOME
-            if not (path.is_file() or path.is_dir()):
-                pass  # never a socket, a FIFO or a device
-            elif not any(_under(h, path) or _under(path, h) for h in hidden):
+            plain = path.is_file() or path.is_dir()  # never a socket, a FIFO or a device
+            if plain and not any(_under(h, path) or _under(path, h) for h in hidden):
                 paths.append(path)
-            elif results is not None and _spelled_inside(os.environ[name], results) == path:
+            elif plain and results is not None and _spelled_inside(os.environ[name], results) == path:
                 paths += _inside_results([path], config)  # spelled inside the results folder: bound alone
         env[name] = value
     return env, paths
