@@ -1,6 +1,7 @@
 """The training routes of issue 40 side by side, against training compute: the full-reward training
-curves of each route (training-episode mIoU, #Annotate, reward) and its exports' mIoU on
-FixedSteps-v0 val, with each route's first phase (a movement pretraining) counted in its compute.
+curves of each route (training-episode mIoU, #Annotate) and its exports' mIoU on FixedSteps-v0 val
+against wall hours and against environment steps, with each route's first phase (a movement
+pretraining) counted in its compute.
 
     PYTHONPATH=. python benchmarks/analyses/rl_routes.py \
         --route "from scratch=results/rl-training/rl-full-51k" \
@@ -121,20 +122,20 @@ def main() -> None:
             if len(seen):
                 means = {c: round(float(seen[c].mean()), 3) for c in cols if c in seen}
                 print(json.dumps({"at_hours": h, "route": name, "episodes": len(seen), **means}))
-    vals: dict[str, list[tuple[float, float, int, str, str]]] = {}
+    vals: dict[str, list[tuple[float, int, float, int, str, str]]] = {}
     for text in args.val:
         name, _, agents = text.partition("=")
         if name not in routes:
             raise SystemExit(f"--val {text!r}: {name!r} is none of the routes ({', '.join(routes)})")
-        hours0 = routes[name][1]
+        hours0, steps0 = routes[name][1], routes[name][2]
         for agent in agents.split(","):
             v, cost = val_mean(agent), export_hours(agent)
             if v is None or cost is None:
                 print(f"{agent}: no val records or no export under results/rl-training", file=sys.stderr)
                 continue
-            vals.setdefault(name, []).append((hours0 + cost[0], v[0], v[1], v[2], agent))
+            vals.setdefault(name, []).append((hours0 + cost[0], steps0 + cost[1], v[0], v[1], v[2], agent))
             print(json.dumps({"route": name, "agent": agent, "hours": round(hours0 + cost[0], 2),
-                              "steps": cost[1], "val_miou": round(v[0], 4), "episodes": v[1], "from": v[2]}))  # fmt: skip
+                              "steps": cost[1], "steps_with_pretraining": steps0 + cost[1], "val_miou": round(v[0], 4), "episodes": v[1], "from": v[2]}))  # fmt: skip
     if args.out:
         plot(routes, vals, args.window, Path(args.out))
 
@@ -145,27 +146,38 @@ def plot(routes, vals, window: int, out: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), sharex=True)
-    for (name, (df, hours0, _s, _h)), colour in zip(
+    fig, axes = plt.subplots(1, 4, figsize=(20, 4.2))
+    for ax in axes[1:3]:
+        ax.sharex(axes[0])
+    for (name, (df, hours0, steps0, _h)), colour in zip(
         routes.items(), plt.rcParams["axes.prop_cycle"].by_key()["color"], strict=False
     ):
         for ax, col in zip(axes[:2], ("miou", "n_annotate"), strict=True):
             ax.plot(df["hours"], df[col].rolling(window, min_periods=1).mean(), color=colour, label=name)
             if hours0 > 0:
                 ax.axvline(hours0, color=colour, lw=0.6, ls=":")
-        for h, m, n, where, agent in vals.get(name, []):
-            axes[2].scatter([h], [m], color=colour, marker="o" if where == "results" else "x")
-            axes[2].annotate(f"{agent.removesuffix('-sampled')} ({n})", (h, m), fontsize=7)
+        for h, steps, m, n, where, agent in vals.get(name, []):
+            for ax, x in ((axes[2], h), (axes[3], steps / 1000)):
+                ax.scatter([x], [m], color=colour, marker="o" if where == "results" else "x")
+                ax.annotate(f"{agent.removesuffix('-sampled')} ({n})", (x, m), fontsize=7)
+        if hours0 > 0:
+            axes[2].axvline(hours0, color=colour, lw=0.6, ls=":")
+            axes[3].axvline(steps0 / 1000, color=colour, lw=0.6, ls=":")
     for agent, ls in (("bounce", "--"), ("frontier", ":")):
         ref = val_mean(agent)
         if ref is not None:
-            axes[2].axhline(ref[0], color="grey", ls=ls, lw=0.8, label=f"{agent} ({ref[0]:.3f})")
+            for ax in axes[2:]:
+                ax.axhline(ref[0], color="grey", ls=ls, lw=0.8, label=f"{agent} ({ref[0]:.3f})")
     axes[2].legend(fontsize=8)
     axes[0].set_ylabel(f"training-episode mIoU (mean of {window})")
     axes[1].set_ylabel(f"#Annotate per training episode (mean of {window})")
     axes[2].set_ylabel("FixedSteps-v0 val mIoU (x: archived, two threads)")
+    axes[3].set_ylabel("FixedSteps-v0 val mIoU")
+    for ax in axes[:3]:
+        ax.set_xlabel("training wall hours (pretraining included; dotted: its end)")
+    axes[3].set_xlabel("training steps, thousands (pretraining included; dotted: its end)")
+    axes[3].set_xlim(left=0)
     for ax in axes:
-        ax.set_xlabel("training compute, wall hours (pretraining included; dotted: its end)")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     fig.tight_layout()
