@@ -154,17 +154,15 @@ def plot(routes, vals, window: int, out: Path) -> None:
     ):
         for ax, col in zip(axes[:2], ("miou", "n_annotate"), strict=True):
             ax.plot(df["hours"], df[col].rolling(window, min_periods=1).mean(), color=colour, label=name)
-            if hours0 > 0:
-                ax.axvline(hours0, color=colour, lw=0.6, ls=":")
         for h, steps, m, n, where, agent in vals.get(name, []):
             for ax, x in ((axes[2], h), (axes[3], steps / 1000)):
                 ax.scatter([x], [m], color=colour, marker="o" if where == "results" else "x")
                 label = ax.annotate(f"{agent.removesuffix('-sampled')} ({n})", (x, m), fontsize=7)
                 label.set_in_layout(False)  # long names must not squeeze the panels
                 label.set_clip_on(True)
-        if hours0 > 0:
-            axes[2].axvline(hours0, color=colour, lw=0.6, ls=":")
-            axes[3].axvline(steps0 / 1000, color=colour, lw=0.6, ls=":")
+        if hours0 > 0:  # the pretraining's end, in hours on three panels and in steps on the last
+            for ax, x in ((axes[0], hours0), (axes[1], hours0), (axes[2], hours0), (axes[3], steps0 / 1000)):
+                ax.axvline(x, color=colour, lw=0.6, ls=":")
     for agent, ls in (("bounce", "--"), ("frontier", ":")):
         ref = val_mean(agent)
         if ref is not None:
@@ -178,13 +176,12 @@ def plot(routes, vals, window: int, out: Path) -> None:
     for ax in axes[:3]:
         ax.set_xlabel("training wall hours (pretraining included; dotted: its end)")
     axes[3].set_xlabel("training steps, thousands (pretraining included; dotted: its end)")
-    xs = [(h, steps / 1000) for points in vals.values() for h, steps, *_ in points]
-    hours_end = max(float(df["hours"].iloc[-1]) for df, *_ in routes.values())
-    axes[0].set_xlim(0, 1.3 * max([hours_end, *(h for h, _ in xs)]))  # the three hour panels share it
-    if xs:  # room on the right for the exports' names
-        axes[3].set_xlim(0, 1.5 * max(x for _, x in xs))
-    else:
-        axes[3].set_xlim(left=0)
+    # room on the right for the exports' names (the three hour panels share axes[0]'s limits)
+    hours = [float(df["hours"].iloc[-1]) for df, *_ in routes.values()]
+    hours += [h for points in vals.values() for h, *_ in points]
+    ksteps = [steps / 1000 for points in vals.values() for _, steps, *_ in points]
+    axes[0].set_xlim(0, 1.3 * max(hours))
+    axes[3].set_xlim(0, 1.5 * max(ksteps) if ksteps else None)
     for ax in axes:
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
