@@ -86,7 +86,8 @@ def _fail(e: Exception) -> int:
 
 
 def cmd_new(args: argparse.Namespace) -> int:
-    from evl_bench.challenge.rounds import RoundError, new_round, round_path
+    from evl_bench.challenge.power import round_summary
+    from evl_bench.challenge.rounds import RoundError, new_round, round_path, round_task
 
     try:
         rnd, secret_path = new_round(
@@ -99,6 +100,7 @@ def cmd_new(args: argparse.Namespace) -> int:
     )
     print(f"  round file  {round_path(rnd.round_id)} (commit it; it holds the commitment {rnd.commitment})")
     print(f"  secret file {secret_path} (mode 0600; never commit it before the round is revealed)")
+    print(f"  power:      {round_summary(round_task(rnd).protocol, rnd.houses, rnd.starts)}")
     print(
         f"  run it:     evl-bench run --split {rnd.split} --task {rnd.task_id} --secret-file {secret_path} ..."
     )
