@@ -331,7 +331,7 @@ def test_a_huge_extended_header_is_refused_before_tarfile_reads_it_into_memory(t
 
 def test_the_submission_limit_holds_per_agent_and_round(packed: Path, tmp_path: Path):
     m = open_submission(packed, tmp_path / "opened")
-    other = SimpleNamespace(**{**m.__dict__, "name": "other-agent"})
+    other = SimpleNamespace(**{**m.__dict__, "name": "other-agent", "code_sha256": "0" * 64})  # other code
     ledger = ledger_path(tmp_path / "results", "r1")
     assert ledger == tmp_path / "results" / "challenges" / "r1" / "submissions.jsonl"
     assert record_submission(ledger, "r1", m, limit=2)["n"] == 1

@@ -30,9 +30,24 @@ from evl_bench.env.actions import OBSERVATION_KEYS, PRIVILEGED
 
 __all__ = [
     "ACTIONS", "NUM_ACTIONS", "OBSERVATION_KEYS", "PRIVILEGED", "Agent", "AgentSpecError", "agent_problems",
-    "check_action", "declared_observation_keys", "valid_name", "validate_agent",
+    "ID_KINDS", "check_action", "declared_observation_keys", "id_problem", "valid_id", "valid_name",
+    "validate_agent",
 ]  # fmt: skip
-_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
+
+#: Every name and id that the host writes into a path, a ledger, a table or a terminal, and how it
+#: must look in full (``re.fullmatch``: nothing after it, not even a newline): a small ASCII character
+#: set, no control characters, no spaces. An agent name and an agent version name results folders and
+#: rows; a round id names a split; a task id is ``namespace/Name``.
+ID_KINDS: dict[str, tuple[re.Pattern[str], str]] = {
+    "name": (re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}"),
+             "1-64 letters, digits, '.', '_' or '-', starting with a letter or digit"),
+    "version": (re.compile(r"[A-Za-z0-9][A-Za-z0-9.+!_-]{0,63}"),
+                "1-64 letters, digits, '.', '+', '!', '_' or '-', starting with a letter or digit"),
+    "round": (re.compile(r"[a-z0-9][a-z0-9-]{0,39}"),
+              "1-40 lower-case letters, digits and '-', starting with a letter or digit"),
+    "task": (re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}/[A-Za-z0-9][A-Za-z0-9._-]{0,63}"),
+             "namespace/Name, each part 1-64 letters, digits, '.', '_' or '-'"),
+}  # fmt: skip
 
 
 @runtime_checkable
@@ -56,9 +71,22 @@ def declared_observation_keys(agent: Any) -> frozenset[str] | None:
     return None if keys is None else frozenset(keys)
 
 
+def valid_id(kind: str, value: Any) -> bool:
+    """True for a ``value`` that is, in full, an id of ``kind`` (one of ``ID_KINDS``)."""
+    return isinstance(value, str) and ID_KINDS[kind][0].fullmatch(value) is not None
+
+
+def id_problem(kind: str, value: Any, what: str | None = None) -> str | None:
+    """None for a valid id of ``kind``, else one line saying what ``value`` must look like."""
+    if valid_id(kind, value):
+        return None
+    shown = repr(value) if not isinstance(value, str) or len(value) <= 80 else repr(value[:80]) + "..."
+    return f"{what or kind} {shown}: use {ID_KINDS[kind][1]}"
+
+
 def valid_name(name: Any) -> bool:
     """True for a name that can be a results folder: letters, digits, '.', '_', '-' (at most 64)."""
-    return isinstance(name, str) and _NAME.match(name) is not None
+    return valid_id("name", name)
 
 
 def agent_problems(agent: Any) -> list[str]:

@@ -17,13 +17,13 @@ import hashlib
 import hmac
 import json
 import os
-import re
 import secrets
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from evl_bench.agents.base import id_problem
 from evl_bench.env.tasks import TaskSpec, get_task, tasks_dir
 
 #: Every house seed of a round is at least this (public splits use seeds below 10,000).
@@ -31,7 +31,6 @@ CHALLENGE_SEED_BASE = 10**12
 SPLIT_PREFIX = "challenge:"
 ROUND_FORMAT = 1
 DEFAULT_SUBMISSION_LIMIT = 3
-_ROUND_ID = re.compile(r"^[a-z0-9][a-z0-9-]{0,39}$")
 _SECRET_BYTES = 32
 
 
@@ -51,10 +50,9 @@ def default_secret_file(round_id: str) -> Path:
 
 
 def check_round_id(round_id: str) -> str:
-    if not isinstance(round_id, str) or not _ROUND_ID.match(round_id):
-        raise RoundError(
-            f"round id {round_id!r}: use 1-40 lower-case letters, digits and '-', starting with a letter or digit"
-        )
+    problem = id_problem("round", round_id, "round id")
+    if problem is not None:
+        raise RoundError(problem)
     return round_id
 
 

@@ -35,7 +35,7 @@ import tempfile
 import time
 import zipfile
 import zlib
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 from typing import IO, Any, cast
@@ -43,7 +43,7 @@ from typing import IO, Any, cast
 from packaging.requirements import InvalidRequirement, Requirement
 from packaging.version import InvalidVersion, Version
 
-from evl_bench.agents.base import valid_name
+from evl_bench.agents.base import id_problem
 from evl_bench.agents.sandbox import HOST_PTH
 
 __all__ = [
@@ -182,14 +182,18 @@ def check_requirement(text: str) -> str:
 
 
 def check_name_version(name: str, version: str) -> None:
-    if not valid_name(name):
-        raise SubmissionError(
-            f"name {name!r}: use 1-64 letters, digits, '.', '_' or '-' (it names the results folder)"
-        )
+    """SubmissionError unless ``name`` is an agent name and ``version`` a PEP 440 version, each in full
+    (``agents.base.ID_KINDS``: no trailing newline, no space, no control character)."""
+    problem = id_problem("name", name, "name")
+    if problem is not None:
+        raise SubmissionError(f"{problem} (it names the results folder)")
     try:
         Version(version)
     except InvalidVersion:
         raise SubmissionError(f"version {version!r} is not a PEP 440 version; e.g. 1.0 or 0.3.1") from None
+    problem = id_problem("version", version, "version")
+    if problem is not None:
+        raise SubmissionError(f"{problem}, e.g. 1.0 or 0.3.1")
 
 
 def sha256_file(path: Path) -> str:
@@ -384,6 +388,16 @@ def _mib(n: int) -> str:
     return f"{n / MiB:g} MiB"
 
 
+def check_archive_size(path: Path, limits: SubmissionLimits, remake: str = "`evl-bench submit`") -> None:
+    """SubmissionError unless ``path`` is a file within ``limits.archive_bytes``."""
+    if not path.is_file():
+        raise SubmissionError(f"{path}: no such file (make one with {remake})")
+    if path.stat().st_size > limits.archive_bytes:
+        raise SubmissionError(
+            f"{path}: {path.stat().st_size} bytes, over the {_mib(limits.archive_bytes)} archive limit; leave out what is not needed"
+        )
+
+
 def open_submission(
     archive: str | os.PathLike[str],
     dest: str | os.PathLike[str],
@@ -395,10 +409,7 @@ def open_submission(
     path, dest = Path(archive), Path(dest)
     if not path.is_file():
         raise SubmissionError(f"{path}: no such submission file (make one with `evl-bench submit`)")
-    if path.stat().st_size > limits.archive_bytes:
-        raise SubmissionError(
-            f"{path}: {path.stat().st_size} bytes, over the {_mib(limits.archive_bytes)} archive limit; leave out what the agent does not need"
-        )
+    check_archive_size(path, limits)
     if dest.exists() and any(dest.iterdir()):
         raise SubmissionError(f"{dest}: folder not empty; give a new folder to open the submission in")
     dest.mkdir(parents=True, exist_ok=True)
@@ -412,6 +423,34 @@ def open_submission(
 
 def _extract(path: Path, dest: Path, limits: SubmissionLimits) -> dict[str, tuple[str, int]]:
     """Stream the archive's members into ``dest``; returns path -> (sha256, size) of its files."""
+
+    def target(name: str) -> Path:
+        return dest / MANIFEST_NAME if name == MANIFEST_NAME else dest / "files" / name
+
+    def open_file(name: str) -> IO[bytes]:
+        target(name).parent.mkdir(parents=True, exist_ok=True)
+        return target(name).open("xb")
+
+    return stream_archive(
+        path, limits, open_file, lambda name: (dest / "files" / name).mkdir(parents=True, exist_ok=True),
+        special={MANIFEST_NAME: limits.manifest_bytes},
+    )
+
+
+def stream_archive(
+    path: Path,
+    limits: SubmissionLimits,
+    open_file: Callable[[str], IO[bytes]],
+    make_folder: Callable[[str], None] = lambda name: None,
+    special: dict[str, int] | None = None,
+    remake: str = "`evl-bench submit`",
+) -> dict[str, tuple[str, int]]:
+    """Stream the ``.tar.gz`` at ``path`` member by member under ``limits`` (the compressed bytes read,
+    the members, each member's and all members' bytes as actually inflated, the tar headers), writing
+    each file to ``open_file(name)`` in chunks; ``special`` caps named members differently (a
+    manifest). Only regular files and folders with safe relative names (``check_member_path``), each
+    once. Returns name -> (sha256, size) of its files; SubmissionError on any problem, with ``remake``
+    as the advice for an unreadable archive. Shared by submissions and result bundles."""
     files: dict[str, tuple[str, int]] = {}
     names: set[str] = set()
     folders: set[str] = set()  # named or implied by a file's path
@@ -430,16 +469,16 @@ def _extract(path: Path, dest: Path, limits: SubmissionLimits) -> dict[str, tupl
                     )
                 name = _check_kind_and_name(info, names, folders, files)
                 if info.isdir():
-                    (dest / "files" / name).mkdir(parents=True, exist_ok=True)
+                    make_folder(name)
                     continue
-                cap = limits.manifest_bytes if name == MANIFEST_NAME else limits.member_bytes
-                target = dest / MANIFEST_NAME if name == MANIFEST_NAME else dest / "files" / name
-                digest, size = _copy_member(tar, info, target, cap, limits.total_bytes - total)
+                cap = (special or {}).get(name, limits.member_bytes)
+                with open_file(name) as out:
+                    digest, size = _copy_member(tar, info, out, cap, limits.total_bytes - total)
                 total += size
                 files[name] = (digest, size)
         except (tarfile.TarError, EOFError, OSError, zlib.error) as e:
             raise SubmissionError(
-                f"{path}: not a readable .tar.gz ({type(e).__name__}: {e}); make it with `evl-bench submit`"
+                f"{path}: not a readable .tar.gz ({type(e).__name__}: {e}); make it with {remake}"
             ) from None
     return files
 
@@ -470,28 +509,26 @@ def _check_kind_and_name(
 
 
 def _copy_member(
-    tar: tarfile.TarFile, info: tarfile.TarInfo, target: Path, cap: int, room: int
+    tar: tarfile.TarFile, info: tarfile.TarInfo, out: IO[bytes], cap: int, room: int
 ) -> tuple[str, int]:
-    """Copy one member to ``target`` in chunks, counting the bytes actually read against ``cap`` (this
+    """Copy one member to ``out`` in chunks, counting the bytes actually read against ``cap`` (this
     member) and ``room`` (what the total limit leaves); stops as soon as either is passed."""
     src = tar.extractfile(info)
     if src is None:
         raise SubmissionError(f"member {info.name!r} has no data")
     h, size = hashlib.sha256(), 0
-    target.parent.mkdir(parents=True, exist_ok=True)
-    with target.open("xb") as out:
-        while chunk := src.read(CHUNK):
-            size += len(chunk)
-            if size > cap:
-                raise SubmissionError(
-                    f"member {info.name!r} is larger than the {_mib(cap)} per-member cap; leave it out or make it smaller"
-                )
-            if size > room:
-                raise SubmissionError(
-                    "the archive's members add up to more than the total limit once uncompressed; pack less"
-                )
-            h.update(chunk)
-            out.write(chunk)
+    while chunk := src.read(CHUNK):
+        size += len(chunk)
+        if size > cap:
+            raise SubmissionError(
+                f"member {info.name!r} is larger than the {_mib(cap)} per-member cap; leave it out or make it smaller"
+            )
+        if size > room:
+            raise SubmissionError(
+                "the archive's members add up to more than the total limit once uncompressed; pack less"
+            )
+        h.update(chunk)
+        out.write(chunk)
     return h.hexdigest(), size
 
 
@@ -673,13 +710,30 @@ def ledger_path(results_dir: str | os.PathLike[str], round_id: str) -> Path:
     return Path(results_dir) / "challenges" / round_id / "submissions.jsonl"
 
 
+def _ledger_entries(lines: Iterable[str]) -> list[dict[str, Any]]:
+    return [json.loads(line) for line in lines if line.strip()]
+
+
+def _same_name(entry: dict[str, Any], name: str) -> bool:
+    """Names count as one whatever their case (``Rotate`` is ``rotate``'s submission too)."""
+    return str(entry.get("name", "")).casefold() == name.casefold()
+
+
+def used_counts(entries: Iterable[dict[str, Any]], name: str, sha256: str | None = None) -> tuple[int, int]:
+    """(submissions under ``name``, submissions of the code ``sha256``) among ledger ``entries``."""
+    entries = list(entries)
+    by_name = sum(1 for e in entries if _same_name(e, name))
+    by_code = sum(1 for e in entries if sha256 is not None and e.get("sha256") == sha256)
+    return by_name, by_code
+
+
 def submissions_used(ledger: str | os.PathLike[str], name: str) -> int:
-    """How many submissions of agent ``name`` the ledger holds."""
+    """How many submissions of agent ``name`` the ledger holds (names compared without case)."""
     path = Path(ledger)
     if not path.exists():
         return 0
     with path.open() as f:
-        return sum(1 for line in f if line.strip() and json.loads(line).get("name") == name)
+        return used_counts(_ledger_entries(f), name)[0]
 
 
 def last_submission(ledger: str | os.PathLike[str], name: str) -> dict[str, Any] | None:
@@ -695,20 +749,28 @@ def record_submission(
     ledger: str | os.PathLike[str], round_id: str, manifest: Manifest, limit: int
 ) -> dict[str, Any]:
     """Append one line for ``manifest`` to the round's ledger; SubmissionError once agent
-    ``manifest.name`` has used its ``limit`` submissions for the round (counted under a file lock)."""
+    ``manifest.name`` (in any case) or its code (``code_sha256``, under any name) has used its ``limit``
+    submissions for the round (counted under a file lock)."""
+    check_name_version(manifest.name, manifest.version)  # a Manifest made by hand, not opened
     path = Path(ledger)
     path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("a+") as f:
         fcntl.flock(f, fcntl.LOCK_EX)
         f.seek(0)
-        used = sum(1 for line in f if line.strip() and json.loads(line).get("name") == manifest.name)
+        sha256 = "sha256:" + manifest.code_sha256
+        used, same_code = used_counts(_ledger_entries(f), manifest.name, sha256)
         if used >= limit:
             raise SubmissionError(
                 f"agent {manifest.name!r} has used its {limit} submissions for round {round_id}; the limit is per agent and round"
             )
+        if same_code >= limit:
+            raise SubmissionError(
+                f"this code ({manifest.code_sha256[:12]}...) has used its {limit} submissions for round "
+                f"{round_id} under any name; the limit is per code and round too"
+            )
         entry = {
             "round": round_id, "name": manifest.name, "version": manifest.version,
-            "sha256": "sha256:" + manifest.code_sha256, "n": used + 1,
+            "sha256": sha256, "n": used + 1,
             "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         }  # fmt: skip
         f.write(json.dumps(entry, sort_keys=True) + "\n")

@@ -16,10 +16,19 @@ import os
 import tarfile
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path, PurePosixPath
-from typing import Any
+from pathlib import Path
+from typing import IO, Any
 
 import evl_bench
+from evl_bench.agents.base import id_problem
+from evl_bench.challenge.submission import (
+    MiB,
+    SubmissionError,
+    SubmissionLimits,
+    check_archive_size,
+    check_member_path,
+    stream_archive,
+)
 from evl_bench.runner.records import RecordError, find_results_files, read_results_file
 from evl_bench.scoring.checks import challenge_round_id, check_results_data
 
@@ -102,26 +111,63 @@ def _write_tar(out: Path, files: dict[str, bytes]) -> None:
                 tar.addfile(info, io.BytesIO(files[name]))
 
 
-def _read_members(path: Path) -> dict[str, bytes]:
-    """name -> bytes of every regular file in the bundle directory or archive."""
-    if path.is_dir():
-        return {
-            p.relative_to(path).as_posix(): p.read_bytes() for p in sorted(path.rglob("*")) if p.is_file()
-        }
-    if not path.name.endswith(".tar.gz") or not path.is_file():
-        raise BundleError(f"{path}: a bundle is a directory or a .tar.gz file")
-    out = {}
+#: What a bundle may hold, enforced while it is read (a directory or a streamed ``.tar.gz``), as
+#: submissions are opened (``challenge.submission.stream_archive``): its members are held in memory.
+BUNDLE_LIMITS = SubmissionLimits(
+    archive_bytes=64 * MiB, members=256, member_bytes=32 * MiB, total_bytes=128 * MiB, manifest_bytes=1 * MiB
+)
+_REMAKE = "`evl-bench bundle`"
+
+
+def _read_members(path: Path, limits: SubmissionLimits = BUNDLE_LIMITS) -> dict[str, bytes]:
+    """name -> bytes of every regular file in the bundle directory or archive, read under ``limits``."""
     try:
-        with tarfile.open(path, "r:gz") as tar:
-            for m in tar.getmembers():
-                if m.isdir():
-                    continue
-                pure = PurePosixPath(m.name)
-                if not m.isfile() or pure.is_absolute() or ".." in pure.parts:
-                    raise BundleError(f"{path}: member {m.name!r} is not a plain relative file")
-                out[pure.as_posix()] = tar.extractfile(m).read()  # type: ignore[union-attr]
-    except (tarfile.TarError, OSError, EOFError) as e:
-        raise BundleError(f"{path}: not a readable .tar.gz ({e})") from None
+        if path.is_dir():
+            return _read_folder(path, limits)
+        if not path.name.endswith(".tar.gz") or not path.is_file():
+            raise BundleError(f"{path}: a bundle is a directory or a .tar.gz file")
+        check_archive_size(path, limits, _REMAKE)
+        out: dict[str, io.BytesIO] = {}
+
+        def open_file(name: str) -> IO[bytes]:
+            out[name] = _KeptBytes()
+            return out[name]
+
+        stream_archive(path, limits, open_file, special={MANIFEST: limits.manifest_bytes}, remake=_REMAKE)
+    except SubmissionError as e:
+        raise BundleError(f"{path}: {e}" if not str(e).startswith(str(path)) else str(e)) from None
+    return {name: buf.getvalue() for name, buf in out.items()}
+
+
+class _KeptBytes(io.BytesIO):
+    """A member's bytes, kept after the archive reader closes it."""
+
+    def close(self) -> None:
+        pass
+
+
+def _read_folder(path: Path, limits: SubmissionLimits) -> dict[str, bytes]:
+    """A bundle directory's files under the same limits: no links, safe names, counted and capped."""
+    out: dict[str, bytes] = {}
+    total = 0
+    for n, p in enumerate(sorted(path.rglob("*")), start=1):
+        name = p.relative_to(path).as_posix()
+        if p.is_symlink() or not (p.is_dir() or p.is_file()):
+            raise SubmissionError(f"member {name!r} is not a plain file or folder; bundle only results files")
+        check_member_path(name)
+        if n > limits.members:
+            raise SubmissionError(f"the bundle has more than {limits.members} files; bundle fewer")
+        if p.is_dir():
+            continue
+        cap = limits.manifest_bytes if name == MANIFEST else limits.member_bytes
+        with p.open("rb") as f:
+            data = f.read(min(cap, limits.total_bytes - total) + 1)
+        if len(data) > cap:
+            raise SubmissionError(f"member {name!r} is larger than the {cap >> 20} MiB per-member cap")
+        total += len(data)
+        if total > limits.total_bytes:
+            raise SubmissionError("the bundle's files add up to more than the total limit; bundle less")
+        out[name] = data
     return out
 
 
@@ -153,7 +199,10 @@ def verify_bundle(path: str | os.PathLike, task_hash: Callable[[str], str] | Non
             "remake the bundle with `evl-bench bundle`"
         )
     if version != BUNDLE_VERSION:
-        raise BundleError(f"{path}: bundle_version {version!r}, this evl-bench reads {BUNDLE_VERSION}")
+        raise BundleError(f"{path}: bundle_version {str(version)[:20]!r}, this evl-bench reads {BUNDLE_VERSION}")
+    problem = id_problem("name", agent, "agent")
+    if problem is not None:
+        raise BundleError(f"{path}/{MANIFEST}: {problem}; remake the bundle with `evl-bench bundle`")
     listed = {e["path"]: e for e in entries}
     if set(listed) != set(members):
         extra, missing = sorted(set(members) - set(listed)), sorted(set(listed) - set(members))

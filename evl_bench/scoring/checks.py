@@ -17,6 +17,7 @@ episode of its split.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from functools import lru_cache
@@ -24,6 +25,7 @@ from itertools import pairwise
 from typing import Any, TypeGuard
 
 from evl_bench.actions import ANNOTATE, COLLECT, NUM_ACTIONS
+from evl_bench.agents.base import id_problem
 from evl_bench.env.actions import PRIVILEGED
 from evl_bench.env.tasks import FIXED_BUDGET, FIXED_STEPS, TaskSpec, get_task
 from evl_bench.runner.episode import EPISODE_THREADS
@@ -100,6 +102,33 @@ def check_types(d: dict[str, Any]) -> list[Problem]:
             out.append(Problem("range", f"privileged names {unknown} unknown; known: {sorted(PRIVILEGED)}"))
         if priv != sorted(set(priv), key=str):
             out.append(Problem("types", f"privileged must be sorted and without repeats, got {priv!r}"))
+    return out
+
+
+_CREATED = re.compile(r"([0-9][0-9T:.+Z-]{0,39})?")  # 2026-12-15T01:21:24+00:00
+_HASH = re.compile(r"[A-Za-z0-9][A-Za-z0-9:._-]{0,127}")  # sha256:32df440e45f065d8
+
+
+def check_ids(d: dict[str, Any]) -> list[Problem]:
+    """Every name and id a table, a heading, a folder or a terminal shows is one in full
+    (``agents.base.ID_KINDS``): the agent, the task, the split (``val``, ``challenge:<round>``), the
+    agent identity's name and version, the isolation mode; hashes and dates have their own form."""
+    rid = challenge_round_id(d.get("split"))
+    ident = d.get("agent_identity") if isinstance(d.get("agent_identity"), dict) else {}
+    iso = d.get("isolation") if isinstance(d.get("isolation"), dict) else {}
+    wanted = [("name", d.get("agent"), "agent"), ("task", d.get("task_id"), "task_id"),
+              ("round", rid, "split's round") if rid is not None else ("name", d.get("split"), "split")]  # fmt: skip
+    wanted += [(kind, ident[k], f"agent_identity.{k}") for kind, k in (("name", "name"), ("version", "version"))
+               if k in ident]  # fmt: skip
+    if "mode" in iso:
+        wanted.append(("name", iso["mode"], "isolation.mode"))
+    out = [Problem("ids", p) for kind, v, what in wanted if (p := id_problem(kind, v, what)) is not None]
+    for k, pattern in (("task_hash", _HASH), ("created", _CREATED)):
+        v = d.get(k)
+        if k in d and not (isinstance(v, str) and pattern.fullmatch(v)):
+            out.append(Problem("ids", f"{k} {str(v)[:40]!r} is not of the form the runner writes"))
+    if isinstance(ident.get("sha256"), str) and not _HASH.fullmatch(ident["sha256"]):
+        out.append(Problem("ids", f"agent_identity.sha256 {ident['sha256'][:40]!r} is not of the form the runner writes"))
     return out
 
 
@@ -321,9 +350,9 @@ def check_threads(d: dict[str, Any]) -> list[Problem]:
 def record_problems(d: dict[str, Any], task: TaskSpec | None = None) -> list[Problem]:
     """Every broken invariant of one record; ``task`` is the task version it was made with (None when
     unknown: the protocol's limits and the episode address are then not checked)."""
-    out = check_types(d)
+    out = check_types(d) + check_ids(d)
     if out:
-        return out  # the other checks assume the types
+        return out  # the other checks assume the types and the ids
     out = check_curve(d) + check_counts(d) + check_trajectory(d) + check_identity(d) + check_threads(d)
     if task is not None:
         out += check_protocol(d, task) + check_address(d, task)

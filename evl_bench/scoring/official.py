@@ -65,6 +65,25 @@ def mixed_submission(records: Iterable[dict[str, Any]]) -> str | None:
     return None
 
 
+def shared_rows(records: Iterable[dict[str, Any]]) -> str | None:
+    """Why two agents' records of one round would make two rows of one submission (one code hash) or
+    of one name (names compared without case), or None: an official table holds one row of each."""
+    by_code: dict[str, str] = {}
+    by_name: dict[str, str] = {}
+    for d in records:
+        agent = d["agent"]
+        code = str((d.get("agent_identity") or {}).get("sha256"))
+        pairs = ((by_code, code, f"one code hash ({code[:20]}...)"), (by_name, agent.casefold(), "one name"))
+        for seen, key, what in pairs:
+            other = seen.setdefault(key, agent)
+            if other != agent:
+                return (
+                    f"agents {other!r} and {agent!r} have {what}; an official table holds one row per "
+                    "submission and name: move one agent's results file of the round away"
+                )
+    return None
+
+
 def partition(records: Iterable[dict[str, Any]]) -> Partition:
     """Split ``records`` (see the module docstring); RecordError for a challenge record of an unknown
     round or one that fails its revealed round's checks."""
@@ -91,7 +110,7 @@ def partition(records: Iterable[dict[str, Any]]) -> Partition:
             why = round_problem(d, rnd)
             if why is not None:
                 raise RecordError(f"{d['agent']} challenge:{rid} episode {d['episode']}: check tag: {why}")
-        mixed = mixed_submission(recs)
+        mixed = mixed_submission(recs) or shared_rows(recs)
         if mixed is not None:
             raise RecordError(f"challenge:{rid}: {mixed}")
         sandboxed = [d for d in recs if isolation_mode(d) == OFFICIAL_ISOLATION]
