@@ -188,8 +188,8 @@ def test_the_workers_schedule_a_rounds_episodes_by_the_rounds_houses(tmp_path, r
     assert job.agent_seed(rnd.split, 1) == rnd.agent_seed(1) != job.agent_seed("val", 1)
 
 
-def test_a_venv_agent_gets_what_its_pth_files_add_and_nothing_else_of_those_folders(tmp_path):
-    from evl_bench.agents.sandbox import venv_binds
+def test_a_venv_agent_gets_what_the_hosts_list_adds_and_nothing_else_of_those_folders(tmp_path):
+    from evl_bench.agents.sandbox import HOST_BINDS, venv_binds
 
     checkout = tmp_path / "checkout"
     for pkg in ("pkg_a", "pkg_b"):
@@ -199,6 +199,6 @@ def test_a_venv_agent_gets_what_its_pth_files_add_and_nothing_else_of_those_fold
     (checkout / "notes.txt").write_text("private")
     site = tmp_path / "venv" / "lib" / "python3.11" / "site-packages"
     site.mkdir(parents=True)
-    (site / "_evl_bench_host.pth").write_text(f"# host\nimport os\n{checkout}\n{tmp_path / 'missing'}\n")
+    (tmp_path / HOST_BINDS).write_text(json.dumps([str(checkout), str(tmp_path / "missing"), "relative"]))
     binds = venv_binds(str(tmp_path / "venv" / "bin" / "python"))
     assert binds == [tmp_path / "venv", checkout.resolve() / "pkg_a", checkout.resolve() / "pkg_b"]

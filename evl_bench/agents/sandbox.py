@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import functools
 import importlib.util
+import json
 import os
 import resource
 import shutil
@@ -229,23 +230,26 @@ def importable_parts(folder: Path) -> list[Path]:
 
 #: The one ``.pth`` file of a submission's venv that the host writes (``challenge.submission.install``).
 HOST_PTH = "_evl_bench_host.pth"
+#: The host's own list of the folders a submission's venv falls back on (the host's packages, an
+#: editable checkout), written by ``install`` beside the venv, where nothing the submission installs
+#: can write: what ``venv_binds`` binds, whatever files the venv holds.
+HOST_BINDS = "evl-bench-host-paths.json"
 
 
 def venv_binds(python: str) -> list[Path]:
     """What the sandbox binds for an agent run by another environment's interpreter (a submission's
-    venv): the environment whole, and the importable parts of every folder its ``HOST_PTH`` file adds
-    (the host's packages, an editable checkout), as for the host's own ``sys.path`` folders. Other
-    ``.pth`` files came with the submission's wheels: the host binds nothing they name."""
+    venv): the environment whole, and the importable parts of every folder of the host's own list
+    (``HOST_BINDS`` beside the venv), as for the host's own ``sys.path`` folders. No file inside the
+    venv decides a mount: its ``.pth`` files (``HOST_PTH`` included) may have come with a wheel."""
     venv = Path(python).absolute().parent.parent
     binds = [venv]
-    for pth in sorted(venv.glob(f"lib/python*/site-packages/{HOST_PTH}")):
-        try:
-            lines = pth.read_text().splitlines()
-        except OSError:
-            continue
-        for line in (x.strip() for x in lines):
-            if line and not line.startswith(("#", "import ", "import\t")) and Path(line).is_dir():
-                binds += importable_parts(Path(line).resolve())
+    try:
+        listed = json.loads((venv.parent / HOST_BINDS).read_text())
+    except (OSError, ValueError):
+        return binds
+    for entry in listed if isinstance(listed, list) else []:
+        if isinstance(entry, str) and os.path.isabs(entry) and Path(entry).is_dir():
+            binds += importable_parts(Path(entry).resolve())
     return binds
 
 
@@ -403,7 +407,11 @@ def agent_env(
 ) -> tuple[dict[str, str], list[Path]]:
     """The agent's environment variables, and the paths named in passed-through ones (to bind): never
     one holding a hidden folder, nor one inside one but for a path the host spelled inside the results
-    folder (``config.results``), such as ``EVL_RL_CHECKPOINT=results/rl-training/rl-full-51k``."""
+    folder (``config.results``), such as ``EVL_RL_CHECKPOINT=results/rl-training/rl-full-51k``.
+
+    An agent run by its own environment's interpreter (``config.python``: a submission's venv) gets
+    none of the host's variables, neither ``ENV_ALLOW`` nor ``env_pass``: whatever the host's shell
+    holds (a checkpoint, a path) is the host's, not the submission's."""
     threads = str(config.limits.threads)
     env = {k: threads for k in THREAD_VARS}
     env.update(PYTHONPATH=os.pathsep.join(pythonpath), PYTHONDONTWRITEBYTECODE="1",
@@ -414,7 +422,8 @@ def agent_env(
     paths: list[Path] = []
     hidden = [Path(h).resolve() for h in config.hidden]
     results = Path(config.results).resolve() if config.results is not None else None
-    for name in (*ENV_ALLOW, *config.env_pass):
+    passed = () if config.python is not None else (*ENV_ALLOW, *config.env_pass)
+    for name in passed:
         value = os.environ.get(name)
         if value is None or name in env:
             continue  # the sandbox's own variables (HOME, PATH, ...) are never passed through
@@ -431,14 +440,13 @@ def agent_env(
 
 
 def agent_file_binds(file: Path, hidden: Iterable[str]) -> list[Path]:
-    """What to bind for an agent given as a file: its folder, or only the file and the folder's
-    importable parts where the folder holds the results folder (the folder a run starts from: its
-    other files are the runner's)."""
+    """What to bind for an agent given as a file: the file and the importable parts of its folder
+    (``importable_parts``: its sibling modules and packages), never the folder whole, whose other
+    files (another round's secret, the runner's files, data) are not the agent's. ``hidden`` folders
+    stay hidden by ``bwrap_command`` even where a package holds one."""
+    del hidden  # never bound: bwrap_command keeps every hidden folder out of what it binds
     file = file.resolve()
-    folder = file.parent
-    if any(_under(Path(h).resolve(), folder) for h in hidden):
-        return [file, *importable_parts(folder)]
-    return [folder]
+    return [file, *importable_parts(file.parent)]
 
 
 def rlimits(limits: Limits) -> list[tuple[int, int]]:

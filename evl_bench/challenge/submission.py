@@ -44,7 +44,7 @@ from packaging.requirements import InvalidRequirement, Requirement
 from packaging.version import InvalidVersion, Version
 
 from evl_bench.agents.base import id_problem
-from evl_bench.agents.sandbox import HOST_PTH
+from evl_bench.agents.sandbox import HOST_BINDS, HOST_PTH
 
 __all__ = [
     "DEFAULT_LIMITS", "FORMAT_VERSION", "MANIFEST_NAME", "InstalledAgent", "Manifest", "Member", "SubmissionError",
@@ -432,7 +432,10 @@ def _extract(path: Path, dest: Path, limits: SubmissionLimits) -> dict[str, tupl
         return target(name).open("xb")
 
     return stream_archive(
-        path, limits, open_file, lambda name: (dest / "files" / name).mkdir(parents=True, exist_ok=True),
+        path,
+        limits,
+        open_file,
+        lambda name: (dest / "files" / name).mkdir(parents=True, exist_ok=True),
         special={MANIFEST_NAME: limits.manifest_bytes},
     )
 
@@ -565,9 +568,50 @@ def _check_manifest(dest: Path, files: dict[str, tuple[str, int]]) -> Manifest:
     if manifest.kind == "wheel" and (len(declared) != 1 or not next(iter(declared)).endswith(".whl")):
         raise SubmissionError("a wheel submission holds exactly one .whl member")
     if manifest.kind == "wheel":
+        check_wheel_files(dest / "files" / manifest.members[0].path)
         for r in wheel_requirements(dest / "files" / manifest.members[0].path):
             check_requirement(r)  # pip installs a wheel's own dependencies as it does --requires
     return dataclasses.replace(manifest, root=dest / "files")
+
+
+#: Files a wheel may not install: path hooks that run or extend ``sys.path`` at every start of the
+#: venv's Python (``.pth`` files, ``sitecustomize`` / ``usercustomize``), and files outside its
+#: packages (``.data/`` scripts, headers and data, which land anywhere in the venv).
+_PATH_HOOKS = re.compile(
+    r"(?:[^/]+\.data/(?:purelib|platlib)/)?(?:[^/]+\.pth|(?:site|user)customize(?:\.py|\.pyc|/.*|\..*\.so))"
+)
+_DATA_OUTSIDE = re.compile(r"[^/]+\.data/(?!purelib/|platlib/).*")
+
+
+def check_wheel_files(wheel: Path) -> None:
+    """SubmissionError (one line) for a wheel that ships a path hook or files outside its packages
+    (``_PATH_HOOKS``, ``_DATA_OUTSIDE``), or console / GUI scripts (pip writes them into the venv's
+    ``bin/``, beside its ``python``): the host, not the submission, decides what the venv runs and mounts."""
+    try:
+        with zipfile.ZipFile(wheel) as z:
+            names = z.namelist()
+            points = [n for n in names if n.count("/") == 1 and n.endswith(".dist-info/entry_points.txt")]
+            text = z.read(points[0])[:_HEADER_MEMBER_BYTES].decode("utf-8", "replace") if points else ""
+    except (zipfile.BadZipFile, OSError, zlib.error, EOFError) as e:
+        raise SubmissionError(
+            f"{wheel.name}: not a readable wheel ({e}); build it with `evl-bench submit`"
+        ) from None
+    for name in names:
+        if _PATH_HOOKS.fullmatch(name):
+            raise SubmissionError(
+                f"{wheel.name}: {name[:80]!r} is a path hook (.pth, sitecustomize, usercustomize); a submission "
+                "may not change how Python starts: leave it out of the wheel"
+            )
+        if _DATA_OUTSIDE.fullmatch(name):
+            raise SubmissionError(
+                f"{wheel.name}: {name[:80]!r} installs outside the wheel's packages (.data scripts, headers or "
+                "data); ship it as package data instead"
+            )
+    if re.search(r"^\s*\[\s*(console_scripts|gui_scripts)\s*\]", text, re.MULTILINE):
+        raise SubmissionError(
+            f"{wheel.name}: its entry points declare console or GUI scripts; a submission installs no "
+            "commands: drop [project.scripts] from its pyproject.toml"
+        )
 
 
 def wheel_requirements(wheel: Path) -> list[str]:
@@ -649,6 +693,8 @@ def install(
     )
     for r in (*manifest.requires, *wheel_reqs):  # a Manifest made by hand, not opened: checked here too
         check_requirement(r)
+    if manifest.kind == "wheel":
+        check_wheel_files(manifest.root / manifest.members[0].path)
     venv = Path(dest_dir).resolve() / "venv"
     if venv.exists():
         raise SubmissionError(f"{venv} exists; install into a new folder")
@@ -659,7 +705,9 @@ def install(
             [str(python), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"], "asking the venv"
         ).strip()
     )
-    (site / HOST_PTH).write_text("".join(p + "\n" for p in host_paths(host_python)))
+    paths = host_paths(host_python)
+    (site / HOST_PTH).write_text("".join(p + "\n" for p in paths))  # what the venv imports from the host
+    (venv.parent / HOST_BINDS).write_text(json.dumps(paths))  # what the sandbox binds: outside the venv
     packages = [*manifest.requires]
     if manifest.kind == "wheel":
         packages.append(str(manifest.root / manifest.members[0].path))

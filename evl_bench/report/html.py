@@ -8,12 +8,12 @@ need not be friendly); file names go through :func:`slug`, which keeps only ``[A
 from __future__ import annotations
 
 import hashlib
-import html
 import re
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
 from evl_bench.scoring.leaderboard import Block, Comment, Heading, Paragraph, Table
+from evl_bench.scoring.text import html_text
 
 #: Shared by every page (``assets/report.css``); system fonts only, nothing fetched.
 CSS = """\
@@ -68,8 +68,9 @@ _SAFE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
 
 
 def esc(value: Any) -> str:
-    """``value`` as HTML text or attribute value (quotes escaped too)."""
-    return html.escape(str(value), quote=True)
+    """``value`` as HTML text or attribute value (quotes escaped too; control and bidi characters and
+    lone surrogates spelt out, so that any string an agent wrote shows as it is and encodes as UTF-8)."""
+    return html_text(value)
 
 
 def slug(name: str) -> str:
@@ -79,7 +80,7 @@ def slug(name: str) -> str:
     if _SAFE.fullmatch(name):
         return name
     kept = re.sub(r"[^A-Za-z0-9._-]+", "_", name)[:40].strip("._-") or "x"
-    return f"{kept}-{hashlib.sha256(name.encode()).hexdigest()[:10]}"
+    return f"{kept}-{hashlib.sha256(name.encode(errors='surrogatepass')).hexdigest()[:10]}"
 
 
 def inline(text: str) -> str:

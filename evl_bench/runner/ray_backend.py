@@ -3,11 +3,17 @@
 ``ray.init()`` starts Ray on this machine (``num_cpus=workers``) or, with ``address``, joins an
 existing cluster (every node needs evl-bench and the agent installed; an agent given as a file path
 must exist at that path on every node). Ray is imported only here, so it stays optional.
+
+Ray puts the driver's working folder on every worker's ``sys.path`` (its ``py_driver_sys_path``); an
+actor takes it off again before it loads anything (``without_folder``), so that an agent's
+``PYTHONPATH`` and mounts (``agents.sandbox.python_paths``) never hold the folder the operator ran
+``evl-bench`` from.
 """
 
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import Sequence
 from typing import Any
 
@@ -17,10 +23,18 @@ from evl_bench.runner.local import InOrder, RecordCallback, house_of, limited_th
 _POLL_S = 0.5  # how often running episodes are asked for their step
 
 
-class _RayWorker:
-    """An EpisodeWorker behind a threaded actor, so that ``progress()`` answers mid-episode."""
+def without_folder(path: Sequence[str], folder: str) -> list[str]:
+    """``path`` (a ``sys.path``) without ``folder`` and without ``''`` (the working folder)."""
+    real = os.path.realpath(folder)
+    return [p for p in path if p and os.path.realpath(p) != real]
 
-    def __init__(self, job: Job):
+
+class _RayWorker:
+    """An EpisodeWorker behind a threaded actor, so that ``progress()`` answers mid-episode;
+    ``driver_folder`` (the driver's working folder) leaves the actor's ``sys.path`` first."""
+
+    def __init__(self, job: Job, driver_folder: str):
+        sys.path[:] = without_folder(sys.path, driver_folder)
         self.worker = EpisodeWorker(job)
         self.now: tuple[int, int] | None = None
 
@@ -77,7 +91,7 @@ def run_ray(
 
     # ray's stubs omit the actor options (max_concurrency) of the decorator form, which Ray accepts
     actor_class = ray.remote(num_cpus=1, max_concurrency=2)(_RayWorker)  # type: ignore[call-overload]
-    actors = [actor_class.remote(job) for _ in range(min(workers, len(episodes)))]
+    actors = [actor_class.remote(job, os.getcwd()) for _ in range(min(workers, len(episodes)))]
     todo = list(episodes)
     houses = {item: house_of(job, *item) for item in episodes}
     ordered = InOrder(list(episodes), on_record)

@@ -199,7 +199,9 @@ def verify_bundle(path: str | os.PathLike, task_hash: Callable[[str], str] | Non
             "remake the bundle with `evl-bench bundle`"
         )
     if version != BUNDLE_VERSION:
-        raise BundleError(f"{path}: bundle_version {str(version)[:20]!r}, this evl-bench reads {BUNDLE_VERSION}")
+        raise BundleError(
+            f"{path}: bundle_version {str(version)[:20]!r}, this evl-bench reads {BUNDLE_VERSION}"
+        )
     problem = id_problem("name", agent, "agent")
     if problem is not None:
         raise BundleError(f"{path}/{MANIFEST}: {problem}; remake the bundle with `evl-bench bundle`")

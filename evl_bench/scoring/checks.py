@@ -114,8 +114,8 @@ def check_ids(d: dict[str, Any]) -> list[Problem]:
     (``agents.base.ID_KINDS``): the agent, the task, the split (``val``, ``challenge:<round>``), the
     agent identity's name and version, the isolation mode; hashes and dates have their own form."""
     rid = challenge_round_id(d.get("split"))
-    ident = d.get("agent_identity") if isinstance(d.get("agent_identity"), dict) else {}
-    iso = d.get("isolation") if isinstance(d.get("isolation"), dict) else {}
+    ident: dict[str, Any] = d["agent_identity"] if isinstance(d.get("agent_identity"), dict) else {}
+    iso: dict[str, Any] = d["isolation"] if isinstance(d.get("isolation"), dict) else {}
     wanted = [("name", d.get("agent"), "agent"), ("task", d.get("task_id"), "task_id"),
               ("round", rid, "split's round") if rid is not None else ("name", d.get("split"), "split")]  # fmt: skip
     wanted += [(kind, ident[k], f"agent_identity.{k}") for kind, k in (("name", "name"), ("version", "version"))
@@ -128,7 +128,11 @@ def check_ids(d: dict[str, Any]) -> list[Problem]:
         if k in d and not (isinstance(v, str) and pattern.fullmatch(v)):
             out.append(Problem("ids", f"{k} {str(v)[:40]!r} is not of the form the runner writes"))
     if isinstance(ident.get("sha256"), str) and not _HASH.fullmatch(ident["sha256"]):
-        out.append(Problem("ids", f"agent_identity.sha256 {ident['sha256'][:40]!r} is not of the form the runner writes"))
+        out.append(
+            Problem(
+                "ids", f"agent_identity.sha256 {ident['sha256'][:40]!r} is not of the form the runner writes"
+            )
+        )
     return out
 
 

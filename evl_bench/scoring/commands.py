@@ -13,9 +13,11 @@ import shlex
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from typing import TextIO
 
 from evl_bench.env.tasks import registry_task_hash
 from evl_bench.runner.records import RecordError
+from evl_bench.scoring.text import terminal
 
 #: One line per subcommand (``evl-bench --help`` shows them without importing the scorer).
 SUMMARIES = {
@@ -24,6 +26,11 @@ SUMMARIES = {
     "bundle": "package one agent's results for submission",
     "verify": "check records and replay the v2 ones exactly (a results folder, file or bundle)",
 }
+
+
+def _say(text: str, file: TextIO | None = None, flush: bool = False) -> None:
+    """Print ``text`` as the terminal must see it: a record's strings may hold escapes (``text.terminal``)."""
+    print(terminal(text), file=file, flush=flush)
 
 
 def _leaderboard_command(args: argparse.Namespace) -> str:
@@ -42,7 +49,7 @@ def cmd_leaderboard(args: argparse.Namespace, task_hash: Callable[[str], str] | 
     path = Path(args.out) if args.out else Path(args.results) / "LEADERBOARD.md"
     command = _leaderboard_command(args)
     if args.curves and Path(args.curves).exists() and not Path(args.curves).is_dir():
-        print(f"error: --curves {args.curves} is a file; give a folder for the PNG figures", file=sys.stderr)
+        _say(f"error: --curves {args.curves} is a file; give a folder for the PNG figures", file=sys.stderr)
         return 2
     try:
         records, verified = load_results(args.results, args.bundle, task_hash)
@@ -53,28 +60,29 @@ def cmd_leaderboard(args: argparse.Namespace, task_hash: Callable[[str], str] | 
             write_curves(records, args.curves, n_boot=args.n_boot, check=args.check) if args.curves else []
         )
     except RecordError as e:
-        print(f"error: {e}", file=sys.stderr)
+        _say(f"error: {e}", file=sys.stderr)
         return 2
     if not args.check:
         for p in figures:
-            print(f"wrote {p}")
-        print(f"{path} {'is up to date' if same else 'written'}")
+            _say(f"wrote {p}")
+        _say(f"{path} {'is up to date' if same else 'written'}")
         return 0
     if not same:
         old = path.read_text().splitlines(keepends=True) if path.is_file() else []
         sys.stderr.writelines(
-            difflib.unified_diff(old, text.splitlines(keepends=True), str(path), "regenerated")
+            terminal(line)
+            for line in difflib.unified_diff(old, text.splitlines(keepends=True), str(path), "regenerated")
         )
-        print(f"error: {path} differs from what the result files give; run `{command}`", file=sys.stderr)
+        _say(f"error: {path} differs from what the result files give; run `{command}`", file=sys.stderr)
     if figures:  # with --check: the stale ones
-        print(
+        _say(
             f"error: figures under {args.curves} differ from what the result files give "
             f"({', '.join(p.name for p in figures)}); run `{command} --curves {shlex.quote(args.curves)}`",
             file=sys.stderr,
         )
     if not same or figures:
         return 1
-    print(f"{path} is up to date" + (f", and the figures under {args.curves}" if args.curves else ""))
+    _say(f"{path} is up to date" + (f", and the figures under {args.curves}" if args.curves else ""))
     return 0
 
 
@@ -91,7 +99,7 @@ def cmd_score(args: argparse.Namespace, task_hash: Callable[[str], str] | None =
             if (args.task in (None, k[0])) and args.split in (None, k[1])
         }
         if not chosen:
-            print(
+            _say(
                 f"error: no results for task {args.task or '*'} split {args.split or '*'} under {args.results}"
                 + (f" among episodes {args.episodes}" if args.episodes else ""),
                 file=sys.stderr,
@@ -100,7 +108,7 @@ def cmd_score(args: argparse.Namespace, task_hash: Callable[[str], str] | None =
         for (task_id, split), recs in chosen.items():
             df = summarize(recs, n_boot=args.n_boot, resample=args.resample)
             by_house = "; intervals resample whole houses" if args.resample == "house" else ""
-            print(
+            _say(
                 f"\n{task_id} {split} ({df.attrs['protocol']}; AUC@{df.attrs['auc_n']}: mean mIoU over the "
                 f"first {df.attrs['auc_n']} annotations"
                 + (
@@ -110,20 +118,20 @@ def cmd_score(args: argparse.Namespace, task_hash: Callable[[str], str] | None =
                 )
                 + ")"
             )
-            print(format_table(df).to_string(index=False))
+            _say(format_table(df).to_string(index=False))
             if args.reference and args.reference not in {r["agent"] for r in recs}:
-                print(f"\nno paired differences: {args.reference} has no results on {task_id} {split}")
+                _say(f"\nno paired differences: {args.reference} has no results on {task_id} {split}")
             elif args.reference:
-                print(
+                _say(
                     f"\npaired differences vs {args.reference} (agent - reference, shared ok episodes{by_house})"
                 )
-                print(
+                _say(
                     format_table(
                         paired_table(recs, args.reference, n_boot=args.n_boot, resample=args.resample)
                     ).to_string(index=False)
                 )
     except (RecordError, ValueError) as e:
-        print(f"error: {e}", file=sys.stderr)
+        _say(f"error: {e}", file=sys.stderr)
         return 2
     return 0
 
@@ -134,9 +142,9 @@ def cmd_bundle(args: argparse.Namespace) -> int:
     try:
         path = make_bundle(args.results, args.agent, args.out)
     except RecordError as e:
-        print(f"error: {e}", file=sys.stderr)
+        _say(f"error: {e}", file=sys.stderr)
         return 2
-    print(f"wrote bundle {path}; submit it, it is checked with `evl-bench leaderboard --bundle {path}`")
+    _say(f"wrote bundle {path}; submit it, it is checked with `evl-bench leaderboard --bundle {path}`")
     return 0
 
 
@@ -145,16 +153,16 @@ def cmd_verify(args: argparse.Namespace, task_hash: Callable[[str], str] | None 
     from evl_bench.scoring.verify import FileReport, verify_path
 
     if args.limit is not None and args.limit < 1 or args.workers < 1:
-        print("error: --limit and --workers must be at least 1", file=sys.stderr)
+        _say("error: --limit and --workers must be at least 1", file=sys.stderr)
         return 2
     if not Path(args.path).exists():
-        print(f"error: {args.path}: no such results folder, file or bundle", file=sys.stderr)
+        _say(f"error: {args.path}: no such results folder, file or bundle", file=sys.stderr)
         return 2
 
     def show(report: FileReport) -> None:
-        print("\n".join(report.lines()), flush=True)
+        _say("\n".join(report.lines()), flush=True)
         if args.write and report.ok and report.exact and report.path is not None:
-            print(
+            _say(
                 f"  wrote {write_verified(report.path, [d for d in report.records if d['episode'] in {r.episode for r in report.exact}])}"
             )
 
@@ -163,17 +171,17 @@ def cmd_verify(args: argparse.Namespace, task_hash: Callable[[str], str] | None 
             args.path, args.episodes, args.limit, args.secret_file, args.workers, task_hash, show
         )
     except RecordError as e:  # a file or bundle that cannot be trusted: the verification failed
-        print(f"FAILED: {e}", file=sys.stderr)
+        _say(f"FAILED: {e}", file=sys.stderr)
         return 1
     except ValueError as e:  # bad input: a round, a secret file, an episode list
-        print(f"error: {e}", file=sys.stderr)
+        _say(f"error: {e}", file=sys.stderr)
         return 2
     if not reports:
-        print(f"error: {args.path}: no results files", file=sys.stderr)
+        _say(f"error: {args.path}: no results files", file=sys.stderr)
         return 2
     failed = [r.where for r in reports if not r.ok]
     replayed = sum(len(r.results) for r in reports)
-    print(f"{len(reports)} files, {replayed} records replayed, {len(failed)} files with problems")
+    _say(f"{len(reports)} files, {replayed} records replayed, {len(failed)} files with problems")
     return 1 if failed else 0
 
 

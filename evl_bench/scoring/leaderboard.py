@@ -42,6 +42,7 @@ from evl_bench.scoring.tables import (
     summarize,
     tie_ranks,
 )
+from evl_bench.scoring.text import markdown, visible
 from evl_bench.scoring.verified import verified_rows
 
 MAP_KEYS = frozenset({"floor_plan"})
@@ -100,14 +101,10 @@ def load_results(
     return records, sorted(verified, key=lambda b: (b.agent, b.digest))
 
 
-def _cell(s: str) -> str:
-    return s.replace("|", "\\|")
-
-
 def markdown_table(df: pd.DataFrame) -> str:
-    """A GitHub markdown table of a frame of strings."""
+    """A GitHub markdown table of a frame of strings, each cell plain text (``text.markdown``)."""
     rows = [list(df.columns), ["---"] * len(df.columns), *df.astype(str).values.tolist()]
-    return "\n".join("| " + " | ".join(_cell(str(c)) for c in row) + " |" for row in rows) + "\n"
+    return "\n".join("| " + " | ".join(markdown(c) for c in row) + " |" for row in rows) + "\n"
 
 
 @dataclass(frozen=True)
@@ -147,11 +144,11 @@ Block = Heading | Paragraph | Comment | Table
 def block_markdown(block: Block) -> str:
     """One block as markdown (ending in a newline; blocks are joined by a blank line)."""
     if isinstance(block, Heading):
-        return f"{'#' * block.level} {block.text}\n"
-    if isinstance(block, Paragraph):
-        return block.text + "\n"
+        return f"{'#' * block.level} {markdown(block.text)}\n"
+    if isinstance(block, Paragraph):  # the host's own text and `code`, with ids checked at intake
+        return visible(block.text) + "\n"
     if isinstance(block, Comment):
-        return f"<!-- {block.text} -->\n"
+        return f"<!-- {visible(block.text).replace('-->', '- ->')} -->\n"
     return markdown_table(block.frame)
 
 
@@ -355,7 +352,7 @@ def leaderboard_blocks(
         head += [Heading(2, "Verified submitted bundles"),
                  Table(pd.DataFrame({
                      "Agent": [b.agent for b in bundles],
-                     "Manifest sha256": [f"`{b.digest[:16]}`" for b in bundles],
+                     "Manifest sha256": [b.digest[:16] for b in bundles],
                      "Results files": [str(len(b.manifest["files"])) for b in bundles],
                      "Episodes": [str(len(b.records)) for b in bundles],
                  }), tuple(b.agent for b in bundles))]  # fmt: skip
