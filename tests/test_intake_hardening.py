@@ -21,7 +21,7 @@ from typing import Any
 
 import pytest
 
-from evl_bench.agents.base import ID_KINDS, AgentSpecError, valid_id, valid_name
+from evl_bench.agents.base import AgentSpecError, valid_name
 from evl_bench.agents.plugins import load_agent
 from evl_bench.agents.sandbox import HOST_PTH, SandboxConfig, agent_env, agent_file_binds, venv_binds
 from evl_bench.challenge import rounds as C
@@ -39,7 +39,6 @@ from evl_bench.env.tasks import get_task
 from evl_bench.runner.records import EpisodeRecord, RecordError, append, results_path
 from evl_bench.scoring.bundle import BundleError, verify_bundle
 from evl_bench.scoring.leaderboard import load_results, render_leaderboard
-from evl_bench.scoring.text import html_text, markdown, terminal
 
 TINY = "evl/TinyFixedSteps-v0"
 TESTS = Path(__file__).resolve().parent
@@ -109,8 +108,11 @@ def plugin(tmp_path: Path) -> Path:
 # ---- 1. impersonation by a trailing newline --------------------------------------------------------
 
 
-@pytest.mark.parametrize("kind", sorted(ID_KINDS))
+@pytest.mark.parametrize("kind", ["name", "round", "task", "version"])
 def test_no_name_or_id_may_end_in_a_newline_or_hold_a_control_character(kind):
+    from evl_bench.agents.base import ID_KINDS, valid_id
+
+    assert kind in ID_KINDS
     good = {"name": "rotate", "version": "1.0", "round": "red1", "task": "evl/FixedSteps-v0"}[kind]
     assert valid_id(kind, good)
     for bad in (
@@ -260,6 +262,8 @@ def test_score_verify_and_leaderboard_print_one_inert_line_for_a_hostile_bundle(
 
 
 def test_each_medium_shows_any_string_as_inert_text():
+    from evl_bench.scoring.text import html_text, markdown, terminal
+
     for s in (INJECTED, ESCAPES, "\u2028x\u2029", "a\x00b\x7fc\x85d"):
         md, term, page = markdown(s), terminal(s), html_text(s)
         assert "\n" not in md and "\x1b" not in md and not re.search(r"(?<!\\)(!\[|\]\(|<)", md), md
@@ -490,9 +494,6 @@ def test_ray_workers_never_have_the_drivers_working_folder_on_sys_path(tmp_path,
     """Before: Ray put the driver's working folder on every worker's sys.path; the agent's PYTHONPATH
     and mounts held it, and the agent imported a module from it."""
     pytest.importorskip("ray")
-    from evl_bench.runner.ray_backend import without_folder
-
-    assert without_folder(["", "/a", "/b/", "/c"], "/b") == ["/a", "/c"]
     operator = tmp_path / "operator"
     operator.mkdir()
     (operator / "evl_cwd_probe.py").write_text("TOKEN = 'from the operator folder'\n")
@@ -504,3 +505,6 @@ def test_ray_workers_never_have_the_drivers_working_folder_on_sys_path(tmp_path,
         )
     assert seen["cwd_module"] is None
     assert not any(os.path.realpath(p) == str(operator.resolve()) for p in seen["sys_path"] if p)
+    from evl_bench.runner.ray_backend import without_folder
+
+    assert without_folder(["", "/a", "/b/", "/c"], "/b") == ["/a", "/c"]
