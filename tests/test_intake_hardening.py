@@ -153,6 +153,17 @@ def test_submit_and_evaluate_refuse_a_name_or_version_with_a_newline(name, versi
         open_submission(forged, tmp_path / "opened")  # what `evaluate` opens
 
 
+def test_member_names_and_entries_with_a_trailing_newline_are_refused(plugin, tmp_path):
+    from evl_bench.challenge.submission import check_member_path, parse_manifest
+
+    with pytest.raises(SubmissionError, match="rename it"):
+        check_member_path("agent.py\n")
+    ok = open_submission(pack(plugin, tmp_path / "ok.tar.gz", "a", "1.0"), tmp_path / "opened")
+    data = {**ok.to_json(), "kind": "wheel", "entry": "pkg.mod:A\n"}
+    with pytest.raises(SubmissionError, match="does not fit kind"):
+        parse_manifest(data)
+
+
 def test_a_round_id_with_a_trailing_newline_is_refused():
     with pytest.raises(C.RoundError, match="round id"):
         C.check_round_id("red1\n")

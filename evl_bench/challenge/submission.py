@@ -58,11 +58,11 @@ KINDS = ("file", "wheel")
 MiB = 1 << 20
 CHUNK = 256 * 1024  # bytes read per step when copying a member out of the archive
 _HEADER_MEMBER_BYTES = 64 * 1024  # a pax / GNU long-name header tarfile reads into memory at once
-_COMPONENT = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9._+-]*$")
+_COMPONENT = re.compile(r"[A-Za-z0-9_][A-Za-z0-9._+-]*")  # each used with fullmatch
 _MAX_PATH = 240
 _MAX_DEPTH = 16
-_ENTRY = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*:[A-Za-z_][A-Za-z0-9_]*$")
-_CLASS = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_ENTRY = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*:[A-Za-z_][A-Za-z0-9_]*")
+_CLASS = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _KIND_NAMES = {
     tarfile.SYMTYPE: "a symbolic link",
     tarfile.LNKTYPE: "a hard link",
@@ -153,7 +153,7 @@ def check_member_path(path: str) -> str:
         raise SubmissionError(
             f"member {path[:60]!r}...: path too long (at most {_MAX_PATH} characters, {_MAX_DEPTH} levels)"
         )
-    bad = [p for p in parts if not _COMPONENT.match(p)]
+    bad = [p for p in parts if not _COMPONENT.fullmatch(p)]
     if bad:
         raise SubmissionError(
             f"member {path!r}: name {bad[0]!r} has characters other than letters, digits, '.', '_', '+', '-' "
@@ -240,7 +240,7 @@ def pack(
         elif path.is_file() and path.suffix == ".py":
             if entry is not None:
                 raise SubmissionError(f"--entry is for a project folder; name the class as {path.name}:Class")
-            if sep and not _CLASS.match(cls):
+            if sep and not _CLASS.fullmatch(cls):
                 raise SubmissionError(f"{text!r}: {cls!r} is not a class name")
             root, kind = path.resolve().parent, "file"
             files = [path.name, *_included(root, include)]
@@ -311,7 +311,7 @@ def _build_wheel(project: Path, tmp: Path, entry: str | None) -> tuple[Path, lis
                 f"{project}: give --entry module:Class (the wheel has {len(points)} evl_bench.agents entry points: {found})"
             )
         entry = next(iter(points.values()))
-    if not _ENTRY.match(entry):
+    if not _ENTRY.fullmatch(entry):
         raise SubmissionError(f"entry {entry!r} must look like package.module:Class")
     return tmp, [wheels[0].name], entry
 
@@ -655,8 +655,10 @@ def parse_manifest(data: Any) -> Manifest:
     if data["kind"] not in KINDS:
         raise SubmissionError(f"{MANIFEST_NAME}: kind {data['kind']!r} is not one of {', '.join(KINDS)}")
     entry = data["entry"]
-    file_entry = re.match(r"^[^:]+\.py(:[A-Za-z_][A-Za-z0-9_]*)?$", entry)
-    if (data["kind"] == "file" and not file_entry) or (data["kind"] == "wheel" and not _ENTRY.match(entry)):
+    file_entry = re.fullmatch(r"[^:]+\.py(:[A-Za-z_][A-Za-z0-9_]*)?", entry)
+    if (data["kind"] == "file" and not file_entry) or (
+        data["kind"] == "wheel" and not _ENTRY.fullmatch(entry)
+    ):
         raise SubmissionError(f"{MANIFEST_NAME}: entry {entry!r} does not fit kind {data['kind']!r}")
     if not isinstance(data["requires"], list) or not all(isinstance(r, str) for r in data["requires"]):
         raise SubmissionError(f"{MANIFEST_NAME}: requires must be a list of strings")
