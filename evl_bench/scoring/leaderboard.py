@@ -352,7 +352,7 @@ def leaderboard_blocks(
         head += [Heading(2, "Verified submitted bundles"),
                  Table(pd.DataFrame({
                      "Agent": [b.agent for b in bundles],
-                     "Manifest sha256": [b.digest[:16] for b in bundles],
+                     "Manifest sha256": [f"`{b.digest[:16]}`" for b in bundles],
                      "Results files": [str(len(b.manifest["files"])) for b in bundles],
                      "Episodes": [str(len(b.records)) for b in bundles],
                  }), tuple(b.agent for b in bundles))]  # fmt: skip

@@ -20,10 +20,11 @@ __all__ = ["html_text", "markdown", "terminal", "visible"]
 #: Unicode categories shown by their escape: controls, format characters (bidi overrides and
 #: isolates, zero-width characters), surrogates, line and paragraph separators.
 _HIDDEN = frozenset({"Cc", "Cf", "Cs", "Zl", "Zp"})
-#: Markdown punctuation that starts markup inside a line (emphasis, code, html, entities, images,
+#: Markdown punctuation that starts markup inside a line (emphasis, html, entities, images,
 #: strike-through, table cells, math); ``_`` only at a word's edge (``floor_plan`` is no emphasis),
-#: brackets only as a link's ``](`` / ``][`` / ``]:``.
-_MARKDOWN = re.compile(r"[\\`*<>!~&|$]|(?<![A-Za-z0-9])_|_(?![A-Za-z0-9])|\](?=[(\[:])")
+#: brackets only as a link's ``](`` / ``][`` / ``]:``. Backticks stay: a code span only makes text
+#: literal, and a table cell's own code (a hash) is one.
+_MARKDOWN = re.compile(r"[\\*<>!~&|$]|(?<![A-Za-z0-9])_|_(?![A-Za-z0-9])|\](?=[(\[:])")
 
 
 def _escape(ch: str) -> str:
