@@ -1,8 +1,9 @@
 """Where a run's episodes execute: the ``Backend`` protocol and its two implementations.
 
 A backend runs ``(split, episode)`` pairs of one ``Job`` and hands each finished record (a dict) to
-``on_record`` in the calling process, which alone writes the results file; ``on_step(episode, step)``
-reports progress. ``LocalBackend`` runs them in this process or in a pool of worker processes
+``on_record`` in the calling process, which alone writes the results file; ``on_start(split,
+episode)`` runs there just before an episode is handed to a worker (the run journal's start line);
+``on_step(episode, step)`` reports progress. ``LocalBackend`` runs them in this process or in a pool of worker processes
 (``runner/local.py``), ``RayBackend`` on Ray actors, on this machine or a cluster
 (``runner/ray_backend.py``; Ray is imported only when it runs).
 """
@@ -15,7 +16,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from evl_bench.runner.episode import EpisodeWorker, Job, StepCallback
-from evl_bench.runner.local import RecordCallback, WorkerPool
+from evl_bench.runner.local import RecordCallback, StartCallback, WorkerPool
 
 BACKENDS = ("local", "ray")
 
@@ -29,6 +30,7 @@ class Backend(Protocol):
         episodes: Sequence[tuple[str, int]],
         on_record: RecordCallback,
         on_step: StepCallback | None = None,
+        on_start: StartCallback | None = None,
     ) -> None: ...
 
 
@@ -48,10 +50,12 @@ class LocalBackend:
         episodes: Sequence[tuple[str, int]],
         on_record: RecordCallback,
         on_step: StepCallback | None = None,
+        on_start: StartCallback | None = None,
     ) -> None:
         from evl_bench.runner.local import run_local
 
-        run_local(job, episodes, on_record, self.workers, on_step, worker=self.worker, pool=self.pool)
+        run_local(job, episodes, on_record, self.workers, on_step, worker=self.worker, pool=self.pool,
+                  on_start=on_start)  # fmt: skip
 
 
 @dataclass
@@ -69,7 +73,8 @@ class RayBackend:
         episodes: Sequence[tuple[str, int]],
         on_record: RecordCallback,
         on_step: StepCallback | None = None,
+        on_start: StartCallback | None = None,
     ) -> None:
         from evl_bench.runner.ray_backend import run_ray
 
-        run_ray(job, episodes, on_record, self.workers, on_step, self.address, self.temp_dir)
+        run_ray(job, episodes, on_record, self.workers, on_step, self.address, self.temp_dir, on_start)

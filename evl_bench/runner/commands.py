@@ -60,7 +60,13 @@ def register(subparsers: Any) -> None:
     p.add_argument("--workers", type=_positive(int), default=1, help="episodes run in parallel (default 1)")
     p.add_argument("--backend", choices=BACKENDS, default="local", help="local process pool or Ray actors")
     p.add_argument("--address", help="join this Ray cluster (ray backend), e.g. auto or ray://head:10001")
-    p.add_argument("--resume", action="store_true", help="skip episodes already in the results file")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="skip episodes already in the results file; an episode whose run ended during it (it started, "
+        "no record) is recorded as an agent failure, scored as it stood at its first observation",
+    )
+    _add_rerun(p)
     p.add_argument("--results", default="results", help="results folder (default: results)")
     p.add_argument(
         "--step-timeout",
@@ -107,6 +113,18 @@ def register(subparsers: Any) -> None:
     a.set_defaults(func=cmd_agents)
 
 
+def _add_rerun(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--rerun",
+        metavar="EPISODES",
+        help="run these episodes again although their run ended during them (e.g. 3,5; with --reason); "
+        "their earlier start stays in the journal and the leaderboard shows the reason",
+    )
+    p.add_argument(
+        "--reason", metavar="TEXT", help="the host's reason for --rerun (one line), e.g. 'power cut'"
+    )
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.markup import escape
@@ -120,7 +138,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         step_timeout=args.step_timeout, name=args.name, progress=not args.no_progress,
         ray_temp_dir=args.ray_temp_dir, env_module=args.env_module, sandbox=not args.no_sandbox,
         episode_budget=args.episode_budget, agent_env=tuple(args.agent_env), agent_paths=tuple(args.agent_path),
-        secret_file=args.secret_file,
+        secret_file=args.secret_file, rerun=args.rerun, reason=args.reason,
     )  # fmt: skip
     try:
         summary = run(config, console=console)
@@ -128,11 +146,15 @@ def cmd_run(args: argparse.Namespace) -> int:
         console.print(f"[red]error:[/red] {escape(str(e))}", highlight=False, soft_wrap=True)
         return EXIT_ERROR
     except KeyboardInterrupt:
-        console.print("interrupted; finished episodes are saved, rerun with --resume to continue")
+        console.print(
+            "interrupted; finished episodes are saved, rerun with --resume to continue (the episodes that "
+            'were running are then recorded as agent failures, unless you --rerun them with --reason "why")'
+        )
         return 130
     skipped = f", {summary.n_skipped} already done" if summary.n_skipped else ""
+    ended = f" ({summary.n_ended} of them: the run ended during them)" if summary.n_ended else ""
     console.print(
-        f"{summary.n_run} episodes in {summary.seconds:.1f} s: {summary.n_ok} ok, {summary.n_error} failed{skipped} -> {summary.path}",
+        f"{summary.n_run} episodes in {summary.seconds:.1f} s: {summary.n_ok} ok, {summary.n_error} failed{ended}{skipped} -> {summary.path}",
         highlight=False,
     )
     for line in summary.errors:  # an agent's error text is not markup
@@ -169,8 +191,10 @@ def register_evaluate(subparsers: Any) -> None:
     e.add_argument(
         "--resume",
         action="store_true",
-        help="finish an interrupted evaluation of this same submission (it does not count again)",
+        help="finish an interrupted evaluation of this same submission (it does not count again); an "
+        "episode whose run ended during it is recorded as an agent failure at its first observation",
     )
+    _add_rerun(e)
     e.set_defaults(func=cmd_evaluate)
 
 
@@ -187,7 +211,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     try:
         done = evaluate(
             args.submission, args.round, args.secret_file, args.results, args.workers,
-            progress=not args.no_progress, console=console, resume=args.resume,
+            progress=not args.no_progress, console=console, resume=args.resume, rerun=args.rerun,
+            reason=args.reason,
         )  # fmt: skip
     except (SubmissionError, RoundError, RunError, OSError) as e:
         console.print(f"[red]error:[/red] {escape(str(e))}", highlight=False, soft_wrap=True)

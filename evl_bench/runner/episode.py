@@ -8,7 +8,9 @@ or returns an invalid action ends its episode there: the episode is scored as it
 network trained so far, on the reference views, exactly as at a normal end) and recorded with
 ``status="agent_error"``; it counts in every mean. A failure of the environment itself (a bug or
 crash of the benchmark) is recorded with ``status="error"``: excluded from the means and run again
-by ``--resume``.
+by ``--resume``. An episode whose runner ended after its agent had seen the first observation (the
+run journal, ``runner.journal``) is recorded by ``record_runner_ended``: scored as it stood at that
+observation, step 0, with ``status="agent_error"`` and ``status_reason="runner_ended"``.
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ from evl_bench.agents.sandbox import DEFAULT_EPISODE_BUDGET_S, SandboxConfig
 from evl_bench.challenge.rounds import Round
 from evl_bench.challenge.tags import make_tag
 from evl_bench.env.summary import EpisodeSummary
-from evl_bench.runner.records import EpisodeRecord
+from evl_bench.runner.records import RUNNER_ENDED, EpisodeRecord
 
 DEFAULT_ENV_MODULE = "evl_bench.env"
 _VERSIONED = ("evl-bench", "numpy", "torch", "sapien", "gymnasium", "opencv-python")
@@ -75,6 +77,10 @@ class Job:
     identity: dict[str, str] = dataclasses.field(default_factory=dict)
     #: A challenge round with its secret: episodes of its split come from it, records are tagged.
     challenge: Round | None = dataclasses.field(default=None, repr=False)
+    #: Episodes the host runs again (``--rerun``) after their runner ended, and the host's reason,
+    #: which their records carry (``rerun_reason``).
+    reruns: frozenset[tuple[str, int]] = frozenset()
+    rerun_reason: str | None = None
 
     def agent_seed(self, split: str, episode: int) -> int:
         """The seed the agent gets at reset: secret-derived on the round's split, else public."""
@@ -158,28 +164,11 @@ def run_episode(
     """Run one episode and return its record. The agent process is started here (unless a started
     one is given) and always torn down at the end."""
     started = time.perf_counter()
-    record = EpisodeRecord(
-        task_id=job.task_id,
-        task_hash=job.task_hash,
-        protocol=job.protocol,
-        split=split,
-        episode=episode,
-        agent=job.agent_name,
-        agent_ref=job.agent.spec,
-        privileged=sorted(job.privileged),
-        versions=package_versions(),
-        isolation=job.isolation(),
-        agent_identity=dict(job.identity),
-    )
+    record = _new_record(job, split, episode)
     agent = agent if agent is not None else job.agent_process(split, episode)
     step, where, env, start_s = 0, "start", None, 0.0
     try:
-        keys: dict[str, Any] = (
-            {} if job.observation_keys is None else {"observation_keys": job.observation_keys}
-        )
-        if job.challenge is not None:
-            keys["challenge"] = job.challenge
-        env = env_module(job.env_module).make(job.task_id, privileged=job.privileged, **keys)
+        env = env_module(job.env_module).make(job.task_id, privileged=job.privileged, **_make_keys(job))
         space = getattr(env, "observation_space", None)
         obs, reset_info = env.reset(options={"split": split, "episode": episode})
         summary = None
@@ -214,11 +203,72 @@ def run_episode(
     finally:
         if env is not None:
             env.close()
-    record.wall_time_s = time.perf_counter() - started
     record.timing = {**record.timing, "agent_s": agent.used_s, "agent_start_s": start_s}
+    return _finish(record, job, started)
+
+
+#: The error text of an episode whose runner ended after its agent had seen the first observation.
+RUNNER_ENDED_ERROR = (
+    "the runner ended during this episode, after the agent had seen its first observation, and no "
+    "record was written; it is scored as it stood when the agent first saw it (step 0)"
+)
+
+
+def record_runner_ended(job: Job, split: str, episode: int) -> EpisodeRecord:
+    """The record of an episode whose runner ended during it (a journal start without a record): the
+    environment is reset to the episode and ended at once, so it is scored as it stood at the first
+    observation, ``status="agent_error"``, ``status_reason="runner_ended"``; no agent runs. A failure
+    of the environment gives a ``status="error"`` record, as in ``run_episode``."""
+    started = time.perf_counter()
+    record = _new_record(job, split, episode)
+    env = None
+    try:
+        env = env_module(job.env_module).make(job.task_id, privileged=job.privileged, **_make_keys(job))
+        env.reset(options={"split": split, "episode": episode})
+        record.status, record.error, record.status_reason = "agent_error", RUNNER_ENDED_ERROR, RUNNER_ENDED
+        _fill_from_summary(record, env.unwrapped.end_episode())
+    except Exception as e:
+        record.status, record.metrics, record.curve, record.status_reason = "error", {}, [], None
+        record.error = f"benchmark error (start): {type(e).__name__}: {e}"
+    finally:
+        if env is not None:
+            env.close()
+    record.timing = {**record.timing, "agent_s": 0.0, "agent_start_s": 0.0}
+    return _finish(record, job, started)
+
+
+def _new_record(job: Job, split: str, episode: int) -> EpisodeRecord:
+    """The record of one episode before it runs: what the runner knows of it."""
+    return EpisodeRecord(
+        task_id=job.task_id,
+        task_hash=job.task_hash,
+        protocol=job.protocol,
+        split=split,
+        episode=episode,
+        agent=job.agent_name,
+        agent_ref=job.agent.spec,
+        privileged=sorted(job.privileged),
+        versions=package_versions(),
+        isolation=job.isolation(),
+        agent_identity=dict(job.identity),
+        rerun_reason=job.rerun_reason if (split, episode) in job.reruns else None,
+    )
+
+
+def _make_keys(job: Job) -> dict[str, Any]:
+    """The keyword arguments of the env's ``make`` beyond the task and the privileged set."""
+    keys: dict[str, Any] = {} if job.observation_keys is None else {"observation_keys": job.observation_keys}
+    if job.challenge is not None:
+        keys["challenge"] = job.challenge
+    return keys
+
+
+def _finish(record: EpisodeRecord, job: Job, started: float) -> EpisodeRecord:
+    """Add the wall time, the thread count and the creation time; tag a challenge record."""
+    record.wall_time_s = time.perf_counter() - started
     record.versions.update(_torch_threads())
     record.created = datetime.now(UTC).isoformat(timespec="seconds")
-    if job.challenge is not None and split == job.challenge.split:
+    if job.challenge is not None and record.split == job.challenge.split:
         assert job.challenge.secret is not None
         record.round = {"id": job.challenge.round_id, "commitment": job.challenge.commitment}
         record.tag = make_tag(job.challenge.secret, record.to_dict())

@@ -29,8 +29,10 @@ from evl_bench.challenge.submission import (
     open_submission,
     record_submission,
 )
+from evl_bench.runner.journal import journal_path
+from evl_bench.runner.journal import read as read_journal
 from evl_bench.runner.records import RecordError, read_results_file, results_path
-from evl_bench.runner.run import RunConfig, RunSummary, run
+from evl_bench.runner.run import RunConfig, RunSummary, check_reason, run
 
 
 @dataclass(frozen=True)
@@ -51,14 +53,18 @@ def _load_round(round_id: str, secret_file: str | os.PathLike[str]) -> Round:
 def check_results_file(path: Path, sha256: str, resume: bool) -> None:
     """SubmissionError (before the submission counts) where the agent's results file of the round
     already holds records: of another submission (an official row holds one submission's records),
-    or of this one without ``resume``."""
-    if not path.exists():
+    or of this one without ``resume``; the episode starts in its journal count as records here (an
+    evaluation whose runner ended during its first episode has a start and no record)."""
+    jpath = journal_path(path)
+    if not path.exists() and not jpath.exists():
         return
     try:
-        recs = read_results_file(path)
+        recs = read_results_file(path) if path.exists() else []
+        starts = read_journal(jpath)
     except RecordError as e:
         raise SubmissionError(str(e)) from None
-    other = sorted({str((d.get("agent_identity") or {}).get("sha256")) for d in recs} - {sha256})
+    codes = {str((d.get("agent_identity") or {}).get("sha256")) for d in recs + starts}
+    other = sorted(codes - {sha256})
     if other:
         raise SubmissionError(
             f"{path} holds records of another submission ({other[0][:20]}...); an official row holds one "
@@ -67,6 +73,10 @@ def check_results_file(path: Path, sha256: str, resume: bool) -> None:
     if recs and not resume:
         raise SubmissionError(
             f"{path} already holds {len(recs)} records of this submission; finish it with --resume"
+        )
+    if starts and not resume:
+        raise SubmissionError(
+            f"{jpath} holds {len(starts)} episode starts of this submission; finish it with --resume"
         )
 
 
@@ -85,13 +95,19 @@ def evaluate(
     get_round: Callable[[str, str | os.PathLike[str]], Any] = _load_round,
     run_fn: Callable[..., RunSummary] = run,
     resume: bool = False,
+    rerun: str | None = None,
+    reason: str | None = None,
 ) -> Evaluation:
     """Open, check, count, install and run one submission on round ``round_id`` (see the module
     docstring). SubmissionError for the archive or the limit, RoundError for a missing round or a
     wrong secret (before the submission counts), RunError for the run. ``get_round`` and ``run_fn``
     stand in for the round loader and ``run`` in tests. ``resume``: finish an interrupted evaluation
     of the same submission (the agent's last ledger entry has its sha256): it does not count again,
-    and only the episodes missing from its results file run."""
+    and only the episodes missing from its results file run; an episode whose run ended during it
+    is recorded as an agent failure at its first observation unless ``rerun`` (an episode list, with
+    the host's ``reason``) runs it again, which implies ``resume``."""
+    check_reason(reason, rerun)  # before anything is opened or counted
+    resume = resume or rerun is not None
     with tempfile.TemporaryDirectory(prefix="evl-evaluate-") as tmp:
         work = Path(work_dir) if work_dir is not None else Path(tmp)
         manifest = open_submission(archive, work / "submission", limits)
@@ -113,7 +129,7 @@ def evaluate(
             agent=agent.agent_spec, task_id=rnd.task_id, split=f"challenge:{round_id}",
             secret_file=str(secret_file), identity=agent.identity, agent_python=agent.python,
             name=manifest.name, workers=workers, results_dir=results_dir, progress=progress, sandbox=sandbox,
-            resume=resume,
+            resume=resume, rerun=rerun, reason=reason,
         )  # fmt: skip
         summary = run_fn(config, console=console) if console is not None else run_fn(config)
         return Evaluation(manifest, agent, entry, summary)

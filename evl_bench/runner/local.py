@@ -26,6 +26,9 @@ from evl_bench.agents.isolation import exit_with_parent
 from evl_bench.runner.episode import EPISODE_THREADS, EpisodeWorker, Job, StepCallback, env_module
 
 RecordCallback = Callable[[dict[str, Any]], None]
+#: ``on_start(split, episode)``: called in the calling process just before an episode is handed to a
+#: worker, so before its agent sees it (the run journal's start line is written here).
+StartCallback = Callable[[str, int], None]
 _STEP_REPORT_S = 0.1  # a pool worker reports its current step at most this often
 
 _worker: EpisodeWorker | None = None
@@ -74,10 +77,12 @@ def run_local(
     on_step: StepCallback | None = None,
     worker: EpisodeWorker | None = None,
     pool: WorkerPool | None = None,
+    on_start: StartCallback | None = None,
 ) -> None:
     """Run ``episodes`` ((split, episode) pairs), calling ``on_record`` with each finished record, in
     the order of ``episodes`` whatever the order they finish in (a record that waits for an earlier
-    one is still handed over if the run fails or is interrupted).
+    one is still handed over if the run fails or is interrupted), and ``on_start`` in this process
+    just before each episode is handed to a worker.
 
     ``worker`` lets a caller hand over an EpisodeWorker whose agent is already loaded (used when
     ``workers == 1``); ``pool`` runs the episodes on a caller's warm WorkerPool (``workers`` is then
@@ -91,6 +96,8 @@ def run_local(
         try:
             with limited_threads():  # as a pool worker computes
                 for split, episode in episodes:
+                    if on_start is not None:
+                        on_start(split, episode)
                     on_record(worker.run(split, episode, on_step))
         finally:
             worker.close()
@@ -107,6 +114,8 @@ def run_local(
 
         def submit(item: tuple[str, int]) -> None:
             todo.remove(item)
+            if on_start is not None:
+                on_start(*item)
             running[pool.executor.submit(_run_in_worker, job, *item)] = item
 
         while todo and len(running) < pool.workers:

@@ -12,7 +12,14 @@ from collections.abc import Sequence
 from typing import Any
 
 from evl_bench.runner.episode import EpisodeWorker, Job, StepCallback
-from evl_bench.runner.local import InOrder, RecordCallback, house_of, limited_threads, next_episode
+from evl_bench.runner.local import (
+    InOrder,
+    RecordCallback,
+    StartCallback,
+    house_of,
+    limited_threads,
+    next_episode,
+)
 
 _POLL_S = 0.5  # how often running episodes are asked for their step
 
@@ -66,9 +73,10 @@ def run_ray(
     on_step: StepCallback | None = None,
     address: str | None = None,
     temp_dir: str | os.PathLike | None = None,
+    on_start: StartCallback | None = None,
 ) -> None:
     """Run ``episodes`` on ``workers`` Ray actors, calling ``on_record`` with each finished record in
-    the order of ``episodes``; an actor that finishes an episode gets the next start of its house
+    the order of ``episodes`` (and ``on_start`` here just before an episode goes to an actor); an actor that finishes an episode gets the next start of its house
     where one is left (``local.next_episode``)."""
     if workers < 1:
         raise ValueError(f"workers must be at least 1, got {workers}")
@@ -86,6 +94,8 @@ def run_ray(
     def submit(actor: Any, freed: Any) -> None:
         item = next_episode(todo, freed, [houses[i] for _, i in running.values()], houses)
         todo.remove(item)
+        if on_start is not None:
+            on_start(*item)
         running[actor.run.remote(*item)] = (actor, item)
 
     try:

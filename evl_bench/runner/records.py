@@ -39,6 +39,11 @@ identity, and ``replayable`` says they cannot be replayed):
 - challenge rounds: ``split`` is ``challenge:<round id>`` (the file ``challenge-<round id>.jsonl``),
   ``round`` holds its ``id`` and ``commitment``, and ``tag`` an HMAC-SHA256 under the round's secret
   over the canonical record (``evl_bench.challenge.tags``).
+- optional, present only where they apply: ``status_reason`` (``"runner_ended"``: an agent-failure
+  record written by ``--resume`` for an episode whose runner ended after the agent had seen its first
+  observation and before its record was written; scored as the episode stood at that observation,
+  step 0) and ``rerun_reason`` (the host's reason for running such an episode again, ``--rerun``).
+  Both are covered by a challenge record's tag like every other field.
 """
 
 from __future__ import annotations
@@ -58,6 +63,11 @@ SCHEMA_VERSION = 2
 READABLE_SCHEMAS = (1, 2)
 TIMING_FIELDS = ("wall_time_s", "timing", "created")
 STATUSES = ("ok", "agent_error", "error")
+#: ``status_reason`` of the agent-failure record of an episode whose runner ended during it.
+RUNNER_ENDED = "runner_ended"
+STATUS_REASONS = (RUNNER_ENDED,)
+#: Optional fields, left out of a record where they do not apply.
+OPTIONAL = ("isolation", "round", "tag", "status_reason", "rerun_reason")
 #: The statuses whose episodes are scored and count in every mean.
 SCORED = ("ok", "agent_error")
 #: How records without an ``isolation`` field ran (a plain child process, before the sandbox).
@@ -109,10 +119,12 @@ class EpisodeRecord:
     agent_identity: dict[str, str] = field(default_factory=dict)
     round: dict[str, str] | None = None  # challenge rounds: {"id", "commitment"}
     tag: str | None = None  # challenge rounds: HMAC under the round's secret
+    status_reason: str | None = None  # RUNNER_ENDED: recorded by --resume after the runner ended
+    rerun_reason: str | None = None  # the host's reason for running the episode again (--rerun)
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
-        for k in ("isolation", "round", "tag"):
+        for k in OPTIONAL:
             if d[k] is None:
                 del d[k]  # absent, as in records made before the field existed / of public splits
         return d
@@ -159,6 +171,13 @@ def validate(d: Any, where: str = "record") -> None:
         isinstance(d["isolation"], dict) and isinstance(d["isolation"].get("mode"), str)
     ):
         raise RecordError(f"{where}: isolation must be an object with a mode, got {d['isolation']!r}")
+    if "status_reason" in d and not (d["status_reason"] in STATUS_REASONS and d["status"] == "agent_error"):
+        raise RecordError(
+            f"{where}: status_reason must be one of {', '.join(STATUS_REASONS)} on an agent_error record, "
+            f"got {d['status_reason']!r}"
+        )
+    if "rerun_reason" in d and not (isinstance(d["rerun_reason"], str) and d["rerun_reason"].strip()):
+        raise RecordError(f"{where}: rerun_reason must be a non-empty string, got {d['rerun_reason']!r}")
     if d["status"] in SCORED:
         for m in ("miou", "acc"):
             v = d["metrics"].get(m) if isinstance(d["metrics"], dict) else None

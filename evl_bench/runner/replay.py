@@ -6,7 +6,9 @@ the actions run out before the episode ends, fails as the original agent did (so
 record ends where it ended and is scored as it stood). Nothing of the agent runs, so no sandbox is
 needed. It computes with the record's torch thread count, as the runner fixes it. The replayed record must equal the original on every field about the episode
 (``compare``): what differs only with the run (timing, creation time, isolation, package versions,
-the agent's identity and how it was loaded, the tag, an agent failure's message) is left out.
+the agent's identity and how it was loaded, the tag, an agent failure's message and reason, a
+re-run's reason) is left out. A record of an episode whose runner ended during it (``status_reason``
+``runner_ended``: no actions, scored at step 0) replays as an agent that fails at its first step.
 
 A challenge record replays with its round's secret (``challenge=``: a Round loaded with its secret
 file, or revealed), which rebuilds its hidden house and start. v1 records hold no actions: they are
@@ -36,6 +38,8 @@ RUN_FIELDS = frozenset(
         "agent_ref",
         "tag",
         "error",
+        "status_reason",
+        "rerun_reason",
     }
 )
 #: Observation keys a replay asks the env for: the cheapest (the agent's answers are already known).

@@ -3,8 +3,12 @@
 ``run(RunConfig(...))`` is what ``evl-bench run`` calls. It resolves the task and the agent (the
 agent is loaded once in its own process to learn its name and privileged information), works out
 which episodes remain (``resume``), runs them on the chosen backend and appends one record per
-finished episode. Scripts that call it must guard their entry point with
-``if __name__ == "__main__":`` (workers are started with the spawn method).
+finished episode. Before an episode is handed to a worker its start goes into the run journal
+(``runner.journal``); an episode that started in an earlier run and has no record (that run ended
+during it) is recorded by ``--resume`` as an agent failure scored at its first observation, never
+run again, unless the host asks for it with ``rerun`` and a ``reason``. Scripts that call it must
+guard their entry point with ``if __name__ == "__main__":`` (workers are started with the spawn
+method).
 """
 
 from __future__ import annotations
@@ -34,9 +38,9 @@ from evl_bench.challenge.rounds import (
     parse_challenge_split,
     round_task,
 )
-from evl_bench.runner import records
+from evl_bench.runner import journal, records
 from evl_bench.runner.backends import BACKENDS, Backend, LocalBackend, RayBackend
-from evl_bench.runner.episode import DEFAULT_ENV_MODULE, Job, env_module
+from evl_bench.runner.episode import DEFAULT_ENV_MODULE, Job, env_module, record_runner_ended
 from evl_bench.runner.local import limited_threads
 from evl_bench.runner.progress import RunProgress
 from evl_bench.runner.selection import parse_episodes
@@ -72,6 +76,8 @@ class RunConfig:
     secret_file: str | os.PathLike | None = None  # a challenge round's secret (split challenge:<id>)
     identity: dict[str, str] | None = None  # the agent's identity in the records (evaluate: the submission's)
     agent_python: str | None = None  # the agent's interpreter (evaluate: the submission's venv)
+    rerun: str | None = None  # "3,5": run these again although their runner ended during them
+    reason: str | None = None  # the host's reason for ``rerun`` (in the records and on the leaderboard)
 
 
 @dataclass
@@ -82,6 +88,7 @@ class RunSummary:
     n_error: int = 0
     n_skipped: int = 0
     n_agent_error: int = 0  # of n_error: the agent failed (scored as it stood); the rest: the benchmark
+    n_ended: int = 0  # of n_agent_error: episodes whose runner had ended during them (from the journal)
     seconds: float = 0.0
     errors: list[str] = field(default_factory=list)
 
@@ -177,6 +184,83 @@ class Plan:
     path: Path
     todo: list[int]
     done: list[int]
+    ended: list[int] = field(default_factory=list)  # started, no record: recorded as agent failures
+
+
+#: The longest ``--reason`` (it is shown in the leaderboard).
+MAX_REASON = 200
+
+
+def check_reason(reason: str | None, rerun: str | None) -> None:
+    """RunError unless ``--rerun`` and ``--reason`` come together and the reason is one short line."""
+    if rerun is not None and reason is None:
+        raise RunError(
+            '--rerun needs --reason "why" (the host\'s reason, kept in the records and on the leaderboard)'
+        )
+    if reason is not None and rerun is None:
+        raise RunError("--reason is for --rerun EPISODES; drop it or name the episodes to run again")
+    if reason is not None and (not reason.strip() or len(reason) > MAX_REASON or not reason.isprintable()):
+        raise RunError(f"--reason: give one line of at most {MAX_REASON} printable characters")
+
+
+def select(config: RunConfig, n_episodes: int) -> tuple[list[int], list[int]]:
+    """The requested episodes and those of them to run again (``--rerun``): without ``--episodes``,
+    ``--rerun`` alone asks for its episodes only (with ``--resume``: the whole split)."""
+    check_reason(config.reason, config.rerun)
+    try:
+        reruns = parse_episodes(config.rerun, n_episodes) if config.rerun is not None else []
+        if config.episodes is None and reruns and not config.resume:
+            return reruns, reruns
+        episodes = parse_episodes(config.episodes, n_episodes)
+    except ValueError as e:
+        raise RunError(str(e)) from None
+    outside = [e for e in reruns if e not in episodes]
+    if outside:
+        raise RunError(
+            f"--rerun {outside[0]}: not among the requested episodes (--episodes {config.episodes})"
+        )
+    return episodes, reruns
+
+
+def classify(
+    path: Path, split: str, episodes: list[int], reruns: list[int], task_hash: str, resume: bool
+) -> tuple[list[int], list[int]]:
+    """``(done, ended)``: the requested episodes that hold a record, and those whose runner ended
+    during them (a journal start, no record) and are not re-run; RunError where the request does
+    not fit the results file and its journal."""
+    jpath = journal.journal_path(path)
+    try:
+        finished = records.finished_keys(path, task_hash)
+        starts = journal.read(jpath, task_hash)
+        recs = list(records.iter_records(path)) if path.exists() else []
+    except records.RecordError as err:
+        raise RunError(str(err)) from None
+    interrupted = {e for s, e in journal.interrupted(starts, recs) if s == split}
+    for e in reruns:
+        if (split, e) in finished:
+            raise RunError(
+                f"--rerun {e}: episode {e} already has a record in {path}; a recorded episode is not run "
+                "again (move the file and its journal away to start over)"
+            )
+        if e not in interrupted:
+            raise RunError(
+                f"--rerun {e}: episode {e} has no start without a record in {jpath}; --rerun is for an "
+                "episode whose run ended during it"
+            )
+    done = [e for e in episodes if (split, e) in finished]
+    ended = [e for e in episodes if e in interrupted and e not in reruns]
+    if done and not resume:
+        raise RunError(
+            f"{path} already holds {len(done)} of the requested episodes; pass --resume to run only the "
+            "missing ones, or move the file and its journal away to start over"
+        )
+    if ended and not resume:
+        raise RunError(
+            f"{jpath}: episode{'s' if len(ended) > 1 else ''} {', '.join(map(str, ended))} started in a run that "
+            "ended before their records were written; pass --resume to record them as agent failures scored "
+            'as they stood at their first observation, or --rerun EPISODES --reason "why" to run them again'
+        )
+    return done, ended
 
 
 def prepare(config: RunConfig) -> Plan:
@@ -211,10 +295,7 @@ def prepare(config: RunConfig) -> Plan:
             raise RunError(f"{e}; run a split with numbered episodes, such as --split val") from None
         if config.secret_file is not None:
             raise RunError("--secret-file is for a challenge split (--split challenge:<round>)")
-    try:
-        episodes = parse_episodes(config.episodes, n_episodes)
-    except ValueError as e:
-        raise RunError(str(e)) from None
+    episodes, reruns = select(config, n_episodes)
     check_results_dir(config.results_dir)
     if config.episode_budget is not None and config.episode_budget <= 0:
         raise RunError(f"--episode-budget must be positive, got {config.episode_budget}")
@@ -247,20 +328,14 @@ def prepare(config: RunConfig) -> Plan:
             challenge=challenge,
         )
         path = records.results_path(config.results_dir, config.task_id, name, config.split)
-        job = dataclasses.replace(job, log_dir=str(path.parent / "logs"))
-        try:
-            finished = records.finished_keys(path, job.task_hash)
-        except records.RecordError as e:
-            raise RunError(str(e)) from None
-        done = [e for e in episodes if (config.split, e) in finished]
-        if done and not config.resume:
-            raise RunError(
-                f"{path} already holds {len(done)} of the requested episodes; "
-                "pass --resume to run only the missing ones, or move the file away to start over"
-            )
+        job = dataclasses.replace(
+            job, log_dir=str(path.parent / "logs"), reruns=frozenset((config.split, e) for e in reruns),
+            rerun_reason=config.reason if reruns else None,
+        )  # fmt: skip
+        done, ended = classify(path, config.split, episodes, reruns, job.task_hash, config.resume)
     finally:
         agent.close()  # every episode starts its own sandbox
-    return Plan(job, path, [e for e in episodes if e not in done], done)
+    return Plan(job, path, [e for e in episodes if e not in done and e not in ended], done, ended)
 
 
 def run(config: RunConfig, console: Any = None, pool: WorkerPool | None = None) -> RunSummary:
@@ -271,7 +346,9 @@ def run(config: RunConfig, console: Any = None, pool: WorkerPool | None = None) 
     summary = RunSummary(path=path, agent=job.agent_name, n_skipped=len(plan.done))
     started = time.perf_counter()
     desc = f"{job.agent_name} on {job.task_id} {config.split}"
-    with RunProgress(len(plan.todo), desc, enabled=config.progress, console=console) as progress:
+    jpath = journal.journal_path(path)
+    total = len(plan.todo) + len(plan.ended)
+    with RunProgress(total, desc, enabled=config.progress, console=console) as progress:
 
         def on_record(d: dict[str, Any]) -> None:
             records.append(path, d)
@@ -285,6 +362,16 @@ def run(config: RunConfig, console: Any = None, pool: WorkerPool | None = None) 
                 short = lines[0] if len(lines) == 1 else f"{lines[0]} ... {lines[-1].strip()}"
                 summary.errors.append(f"episode {d['episode']}: {short}")
 
+        def on_start(split: str, episode: int) -> None:  # before the episode's agent sees it
+            reason = job.rerun_reason if (split, episode) in job.reruns else None
+            line = journal.start_line(job.task_id, job.task_hash, split, episode, job.agent_name,
+                                      job.identity, reason)  # fmt: skip
+            journal.append(jpath, line)
+
+        with limited_threads():  # no agent runs: the env's first observation, scored at once
+            for e in plan.ended:
+                on_record(record_runner_ended(job, config.split, e).to_dict())
+                summary.n_ended += 1
         items = [(config.split, e) for e in plan.todo]
         backend: Backend
         if config.backend == "ray":
@@ -292,12 +379,13 @@ def run(config: RunConfig, console: Any = None, pool: WorkerPool | None = None) 
         else:
             backend = LocalBackend(pool.workers if pool is not None else config.workers, pool=pool)
         try:
-            backend.run(job, items, on_record, progress.step)
+            backend.run(job, items, on_record, progress.step, on_start)
         except BrokenProcessPool:
             raise RunError(
                 "a worker process died (killed, or out of memory) while running episodes; the "
                 f"{summary.n_ok + summary.n_error} that finished in this run are saved in {path}; "
-                "rerun with --resume to run the rest"
+                "rerun with --resume to run the rest (the episodes that were running are recorded as "
+                'agent failures at their first observation, unless you --rerun them with --reason "why")'
             ) from None
     summary.seconds = time.perf_counter() - started
     return summary
