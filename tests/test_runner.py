@@ -211,10 +211,11 @@ def test_kill_mid_run_then_resume_equals_an_uninterrupted_run(tmp_path):
     for pid in sandboxed:
         _wait_gone(pid)  # the orphaned sandbox ended with its runner
     gate.unlink()
-    resumed = run(config(tmp_path / "killed", agent=gated, resume=True))
+    # episode 2's agent had its first observation: only the host's explicit re-run runs it again
+    resumed = run(config(tmp_path / "killed", agent=gated, resume=True, rerun="2", reason="test kill"))
     assert (resumed.n_skipped, resumed.n_ok) == (2, 4)
     whole = run(config(tmp_path / "whole", agent=gated))
-    assert identities(path) == identities(whole.path)
+    assert identities(path, drop=("rerun_reason",)) == identities(whole.path)
 
 
 def test_a_dead_worker_process_is_a_clear_error_and_keeps_what_finished(tmp_path, monkeypatch):

@@ -247,10 +247,12 @@ def section_blocks(
         ["Method", "mIoU", "Acc", "mIoU@10", count_col, "#Collect", "#Collisions", auc_col,
          "Episodes (ok / errors)", "Isolation", "Privileged", "Agent version (code)", "Records date"]
     ]  # fmt: skip
+    reruns = rerun_rows(agents)
     shown["Method"] = [
         m + (" (verified by replay)" if (a["task_id"], a["split"], m) in verified else "")
+        + (f" (re-run: {n} episode{'s' if n > 1 else ''})" if (n := sum(r[0] == m for r in reruns)) else "")
         for m in df["Method"]
-    ]
+    ]  # fmt: skip
     uses_map = df["privileged"].map(lambda p: bool(MAP_KEYS & set(p)))
     done = df["Method"].map(lambda m: complete[m].complete)
     out: list[Block] = [
@@ -279,7 +281,25 @@ def section_blocks(
         part.insert(0, "Status", [complete[m].label() for m in df["Method"][~done]])
         out += [Heading(level + 1, "Incomplete (not ranked: episodes of the split are missing)"),
                 Table(part, tuple(df["Method"][~done]))]  # fmt: skip
+    if reruns:
+        out += [
+            Heading(level + 1, "Re-run episodes"),
+            Paragraph("The run of these episodes ended after their agent had seen the first observation, "
+                      "and the host ran them again, giving the reason shown (docs/leaderboard.md)."),
+            Table(pd.DataFrame({"Method": [r[0] for r in reruns], "Episode": [str(r[1]) for r in reruns],
+                                "Reason": [r[2] for r in reruns]}), tuple(r[0] for r in reruns)),
+        ]  # fmt: skip
     return out
+
+
+def rerun_rows(agents: dict[str, list[dict[str, Any]]]) -> list[tuple[str, int, str]]:
+    """``(agent, episode, reason)`` of every record that the host re-ran (``rerun_reason``), sorted."""
+    return sorted(
+        (m, r["episode"], r["rerun_reason"])
+        for m, recs in agents.items()
+        for r in recs
+        if isinstance(r.get("rerun_reason"), str)
+    )
 
 
 def render_leaderboard(
