@@ -271,3 +271,22 @@ def test_a_challenge_record_of_an_ended_run_is_tagged_checked_and_replays(tmp_pa
     records.validate(d)
     assert record_problems(d, task) == []
     assert verify_record(d, challenge=rnd).exact
+
+
+def test_a_start_line_is_fsynced_with_the_folders_made_for_it(tmp_path, monkeypatch):
+    from evl_bench.runner import journal
+
+    synced: list[str] = []
+    real = os.fsync
+
+    def fsync(fd: int) -> None:
+        synced.append(os.readlink(f"/proc/self/fd/{fd}"))
+        real(fd)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    path = tmp_path / "task" / "agent" / "val.journal"
+    journal.append(path, journal.start_line(TASK, "h", "val", 0, "counting", IDENTITY))
+    assert synced == [str(path), str(path.parent), str(path.parent.parent), str(tmp_path)]
+    synced.clear()
+    journal.append(path, journal.start_line(TASK, "h", "val", 1, "counting", IDENTITY))
+    assert synced == [str(path)]

@@ -81,13 +81,14 @@ def validate(d: Any, where: str) -> None:
 
 
 def append(path: str | os.PathLike, line: dict[str, Any]) -> None:
-    """Append one start line: one ``write``, then fsync of the file and, when this call made the
-    file, of its folder (so that the line survives a power cut). A torn last line is cut off first."""
+    """Append one start line: one ``write``, then fsync of the file and, where this call made the
+    file (or its folders), of the folders that hold them, so that the line survives a power cut. A
+    torn last line is cut off first."""
     validate(line, "journal line")
     data = (json.dumps(line, sort_keys=True, separators=(",", ":")) + "\n").encode()
     path = Path(path)
+    new = [p for p in (path, *path.parents) if not p.exists()]  # the file and the folders this call makes
     path.parent.mkdir(parents=True, exist_ok=True)
-    created = not path.exists()
     fd = os.open(path, os.O_RDWR | os.O_APPEND | os.O_CREAT, 0o644)
     try:
         size = os.fstat(fd).st_size
@@ -98,8 +99,8 @@ def append(path: str | os.PathLike, line: dict[str, Any]) -> None:
         os.fsync(fd)
     finally:
         os.close(fd)
-    if created:
-        dir_fd = os.open(path.parent, os.O_RDONLY)
+    for made in new:  # each new entry is durable once the folder holding it is fsynced
+        dir_fd = os.open(made.parent, os.O_RDONLY)
         try:
             os.fsync(dir_fd)
         finally:
