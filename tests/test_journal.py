@@ -290,3 +290,14 @@ def test_a_start_line_is_fsynced_with_the_folders_made_for_it(tmp_path, monkeypa
     synced.clear()
     journal.append(path, journal.start_line(TASK, "h", "val", 1, "counting", IDENTITY))
     assert synced == [str(path)]
+
+
+def test_the_cli_refuses_a_rerun_without_a_reason_and_a_run_over_a_started_episode_in_one_line(tmp_path):
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), str(TESTS)])}
+    crash_after_start(tmp_path, [1])
+    for args, fragment in [(("--rerun", "1"), "--rerun needs --reason"),
+                           (("--episodes", "1"), "--resume to record them as agent failures")]:  # fmt: skip
+        out = subprocess.run(_cli("--agent", COUNTING, "--results", str(tmp_path), "--no-sandbox", *args),
+                             capture_output=True, text=True, env=env, timeout=300)  # fmt: skip
+        lines = [line for line in out.stderr.splitlines() if line.strip()]
+        assert out.returncode == 2 and len(lines) == 1 and fragment in lines[0], out.stderr
