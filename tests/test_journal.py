@@ -207,8 +207,8 @@ def test_an_episode_was_interrupted_when_its_starts_outnumber_its_records_and_re
     def start(e: int, reason: str | None = None) -> dict[str, Any]:
         return {"split": "val", "episode": e, **({} if reason is None else {"rerun_reason": reason})}
 
-    def rec(e: int) -> dict[str, Any]:
-        return {"split": "val", "episode": e}
+    def rec(e: int, status: str = "ok", **kw: str) -> dict[str, Any]:
+        return {"split": "val", "episode": e, "status": status, **kw}
 
     assert interrupted([start(0), start(1)], [rec(0)]) == [("val", 1)]  # killed during 1
     assert interrupted([start(0)], [rec(0), rec(1)]) == []  # records older than the journal
@@ -217,6 +217,12 @@ def test_an_episode_was_interrupted_when_its_starts_outnumber_its_records_and_re
     assert interrupted([start(0), start(0, "power cut")], []) == [("val", 0)]  # the re-run ended too
     assert interrupted([start(0), start(0, "a"), start(0, "b")], [rec(0)]) == []
     assert interrupted(iter([start(2), start(1)]), iter([])) == [("val", 1), ("val", 2)]
+    assert interrupted([start(0)], [rec(0, "error")]) == []  # a benchmark error: --resume runs it again
+    failed_scoring = rec(0, "error", status_reason="runner_ended")  # scoring it at step 0 failed
+    assert interrupted([start(0)], [failed_scoring]) == [("val", 0)]
+    assert (
+        interrupted([start(0)], [failed_scoring, rec(0, "agent_error", status_reason="runner_ended")]) == []
+    )
 
 
 def test_an_evaluation_with_only_episode_starts_needs_resume_and_one_submission(tmp_path):
@@ -301,3 +307,27 @@ def test_the_cli_refuses_a_rerun_without_a_reason_and_a_run_over_a_started_episo
                              capture_output=True, text=True, env=env, timeout=300)  # fmt: skip
         lines = [line for line in out.stderr.splitlines() if line.strip()]
         assert out.returncode == 2 and len(lines) == 1 and fragment in lines[0], out.stderr
+
+
+def test_a_benchmark_error_while_scoring_an_ended_episode_never_lets_its_agent_run_it(tmp_path, monkeypatch):
+    """The environment fails while scoring the ended episode at step 0: its error record is run
+    again by the next --resume as a scoring at step 0, not as an episode for the agent."""
+    root = tmp_path / "results"
+    crash_after_start(root, [1])
+
+    def broken(self: Any) -> Any:
+        raise RuntimeError("renderer lost")
+
+    monkeypatch.setattr(fake_env.FakeEnv, "end_episode", broken)
+    first = run(config(root, episodes="0-1", resume=True))
+    assert (first.n_ok, first.n_error, first.n_agent_error) == (1, 1, 0)
+    monkeypatch.undo()
+    second = run(config(root, episodes="0-1", resume=True))
+    assert (second.n_skipped, second.n_ended, resets(root, 1)) == (1, 1, 0)
+    r = {d["episode"]: d for d in records.read_results_file(results_file(root))}[1]  # the error replaced
+    assert (r["episode"], r["status"], r["status_reason"], r["n_steps"]) == (
+        1,
+        "agent_error",
+        "runner_ended",
+        0,
+    )

@@ -218,18 +218,20 @@ def record_runner_ended(job: Job, split: str, episode: int) -> EpisodeRecord:
     """The record of an episode whose runner ended during it (a journal start without a record): the
     environment is reset to the episode and ended at once, so it is scored as it stood at the first
     observation, ``status="agent_error"``, ``status_reason="runner_ended"``; no agent runs. A failure
-    of the environment gives a ``status="error"`` record, as in ``run_episode``."""
+    of the environment gives a ``status="error"`` record with the same ``status_reason``: the episode
+    stays one whose runner ended, scored (not run) by the next ``--resume``."""
     started = time.perf_counter()
     record = _new_record(job, split, episode)
+    record.status_reason = RUNNER_ENDED
     env = None
     try:
         env = env_module(job.env_module).make(job.task_id, privileged=job.privileged, **_make_keys(job))
         env.reset(options={"split": split, "episode": episode})
-        record.status, record.error, record.status_reason = "agent_error", RUNNER_ENDED_ERROR, RUNNER_ENDED
+        record.status, record.error = "agent_error", RUNNER_ENDED_ERROR
         _fill_from_summary(record, env.unwrapped.end_episode())
-    except Exception as e:
-        record.status, record.metrics, record.curve, record.status_reason = "error", {}, [], None
-        record.error = f"benchmark error (start): {type(e).__name__}: {e}"
+    except Exception as e:  # still the runner-ended episode: --resume scores it again, never runs it
+        record.status, record.metrics, record.curve = "error", {}, []
+        record.error = f"benchmark error (scoring at the first observation): {type(e).__name__}: {e}"
     finally:
         if env is not None:
             env.close()

@@ -142,9 +142,12 @@ def interrupted(starts: Iterable[dict[str, Any]], recs: Iterable[dict[str, Any]]
 
     Every start ends in one record, unless its runner ended first; a host's re-run (a start with a
     ``rerun_reason``) takes the place of one such start. So an episode was interrupted when its
-    starts outnumber its records plus its re-runs. Sorted."""
+    starts outnumber its records plus its re-runs. A benchmark error while scoring such an episode
+    at its first observation (``status="error"``, ``status_reason``) leaves it interrupted. Sorted."""
     lines = list(starts)
     n_starts = Counter((d["split"], d["episode"]) for d in lines)
     n_reruns = Counter((d["split"], d["episode"]) for d in lines if "rerun_reason" in d)
-    n_records = Counter((d["split"], d["episode"]) for d in recs)
+    n_records = Counter(
+        (d["split"], d["episode"]) for d in recs if not (d["status"] == "error" and "status_reason" in d)
+    )
     return sorted(k for k, n in n_starts.items() if n > n_records[k] + n_reruns[k])

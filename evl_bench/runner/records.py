@@ -42,7 +42,8 @@ identity, and ``replayable`` says they cannot be replayed):
 - optional, present only where they apply: ``status_reason`` (``"runner_ended"``: an agent-failure
   record written by ``--resume`` for an episode whose runner ended after the agent had seen its first
   observation and before its record was written; scored as the episode stood at that observation,
-  step 0) and ``rerun_reason`` (the host's reason for running such an episode again, ``--rerun``).
+  step 0; on a ``status="error"`` record, that scoring failed, and the next ``--resume`` tries it
+  again, never running the agent) and ``rerun_reason`` (the host's reason for running such an episode again, ``--rerun``).
   Both are covered by a challenge record's tag like every other field.
 """
 
@@ -171,9 +172,9 @@ def validate(d: Any, where: str = "record") -> None:
         isinstance(d["isolation"], dict) and isinstance(d["isolation"].get("mode"), str)
     ):
         raise RecordError(f"{where}: isolation must be an object with a mode, got {d['isolation']!r}")
-    if "status_reason" in d and not (d["status_reason"] in STATUS_REASONS and d["status"] == "agent_error"):
+    if "status_reason" in d and not (d["status_reason"] in STATUS_REASONS and d["status"] != "ok"):
         raise RecordError(
-            f"{where}: status_reason must be one of {', '.join(STATUS_REASONS)} on an agent_error record, "
+            f"{where}: status_reason must be one of {', '.join(STATUS_REASONS)} on a failed record, "
             f"got {d['status_reason']!r}"
         )
     if "rerun_reason" in d and not (isinstance(d["rerun_reason"], str) and d["rerun_reason"].strip()):
