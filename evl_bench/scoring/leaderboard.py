@@ -247,12 +247,12 @@ def section_blocks(
         ["Method", "mIoU", "Acc", "mIoU@10", count_col, "#Collect", "#Collisions", auc_col,
          "Episodes (ok / errors)", "Isolation", "Privileged", "Agent version (code)", "Records date"]
     ]  # fmt: skip
-    reruns = rerun_rows(agents)
     shown["Method"] = [
         m + (" (verified by replay)" if (a["task_id"], a["split"], m) in verified else "")
-        + (f" (re-run: {n} episode{'s' if n > 1 else ''})" if (n := sum(r[0] == m for r in reruns)) else "")
         for m in df["Method"]
-    ]  # fmt: skip
+    ]
+    reruns = rerun_rows(agents)
+    shown["Method"] = [s + rerun_mark(m, reruns) for s, m in zip(shown["Method"], df["Method"], strict=True)]
     uses_map = df["privileged"].map(lambda p: bool(MAP_KEYS & set(p)))
     done = df["Method"].map(lambda m: complete[m].complete)
     out: list[Block] = [
@@ -290,6 +290,12 @@ def section_blocks(
                                 "Reason": [r[2] for r in reruns]}), tuple(r[0] for r in reruns)),
         ]  # fmt: skip
     return out
+
+
+def rerun_mark(agent: str, reruns: list[tuple[str, int, str]]) -> str:
+    """`` (re-run: N episodes)`` after the name of an agent with re-run records, else empty."""
+    n = sum(r[0] == agent for r in reruns)
+    return f" (re-run: {n} episode{'s' if n > 1 else ''})" if n else ""
 
 
 def rerun_rows(agents: dict[str, list[dict[str, Any]]]) -> list[tuple[str, int, str]]:
