@@ -331,3 +331,18 @@ def test_a_benchmark_error_while_scoring_an_ended_episode_never_lets_its_agent_r
         "runner_ended",
         0,
     )
+
+
+def test_a_leaderboard_section_with_a_rerun_keeps_everything_else(make_record):
+    """The re-run mark and table change nothing else of the section (its split size included)."""
+    from evl_bench.env.tasks import get_task
+    from evl_bench.scoring.leaderboard import render_leaderboard
+
+    h = get_task("evl/FixedSteps-v0").spec_hash()
+    plain = [make_record(e, task_hash=h, house_seed=e, start_index=0).to_dict() for e in range(3)]
+    rerun = plain[:2] + [{**plain[2], "rerun_reason": "disk | full"}]
+    before, after = render_leaderboard(plain, n_boot=50), render_leaderboard(rerun, n_boot=50)
+    assert "The split has 33 episodes" in before and "Re-run" not in before
+    same = after.replace(" (re-run: 1 episode)", "")
+    assert same.startswith(before) and same[len(before) :].startswith("\n#### Re-run episodes\n\nThe run of")
+    assert "| a (re-run: 1 episode) |" in after and after.endswith("| a | 2 | disk \\| full |\n")
