@@ -248,6 +248,8 @@ def section_blocks(
         m + (" (verified by replay)" if (a["task_id"], a["split"], m) in verified else "")
         for m in df["Method"]
     ]
+    reruns = rerun_rows(agents)
+    shown["Method"] = [s + rerun_mark(m, reruns) for s, m in zip(shown["Method"], df["Method"], strict=True)]
     uses_map = df["privileged"].map(lambda p: bool(MAP_KEYS & set(p)))
     done = df["Method"].map(lambda m: complete[m].complete)
     out: list[Block] = [
@@ -276,7 +278,31 @@ def section_blocks(
         part.insert(0, "Status", [complete[m].label() for m in df["Method"][~done]])
         out += [Heading(level + 1, "Incomplete (not ranked: episodes of the split are missing)"),
                 Table(part, tuple(df["Method"][~done]))]  # fmt: skip
+    if reruns:
+        out += [
+            Heading(level + 1, "Re-run episodes"),
+            Paragraph("The run of these episodes ended after their agent had seen the first observation, "
+                      "and the host ran them again, giving the reason shown (docs/leaderboard.md)."),
+            Table(pd.DataFrame({"Method": [r[0] for r in reruns], "Episode": [str(r[1]) for r in reruns],
+                                "Reason": [r[2] for r in reruns]}), tuple(r[0] for r in reruns)),
+        ]  # fmt: skip
     return out
+
+
+def rerun_mark(agent: str, reruns: list[tuple[str, int, str]]) -> str:
+    """`` (re-run: N episodes)`` after the name of an agent with re-run records, else empty."""
+    n = sum(r[0] == agent for r in reruns)
+    return f" (re-run: {n} episode{'s' if n > 1 else ''})" if n else ""
+
+
+def rerun_rows(agents: dict[str, list[dict[str, Any]]]) -> list[tuple[str, int, str]]:
+    """``(agent, episode, reason)`` of every record that the host re-ran (``rerun_reason``), sorted."""
+    return sorted(
+        (m, r["episode"], r["rerun_reason"])
+        for m, recs in agents.items()
+        for r in recs
+        if isinstance(r.get("rerun_reason"), str)
+    )
 
 
 def render_leaderboard(
