@@ -51,7 +51,7 @@ def test_load_the_committed_v2_records_one_row_per_episode():
     assert row["miou"] == first["metrics"]["miou"] and row["n_steps"] == first["n_steps"] == 12
     assert (row["n_collisions"], row["schema_version"], row["agent_version"]) == (1, 2, "0.1.0")
     assert row["agent_sha256"] == first["agent_identity"]["sha256"] and row["auc_n"] == 20
-    assert row["isolation"] == "bwrap" and row["privileged"] == ""
+    assert row["isolation"] == "sandbox" and row["privileged"] == ""
     assert load(V2_FILE).equals(df)  # one results file reads as its folder does
 
 

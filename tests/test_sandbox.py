@@ -378,7 +378,7 @@ def test_the_leaderboard_shows_isolation_and_counts_agent_failures():
     new[0] = {**new[0], "status": "agent_error", "error": "AgentTimeout (step 9): ..."}
     text = section_markdown(old + new, n_boot=10)
     row = {line.split("|")[2].strip(): line for line in text.splitlines() if line.startswith("| ")}
-    assert "| 4 / 0 | process |" in row["rotate"]
+    assert "| 4 / 0 | no sandbox |" in row["rotate"]
     assert "| 4 / 0 (1 agent failure) | sandbox |" in row["rotate-sandboxed"]
 
 

@@ -299,7 +299,7 @@ def test_leaderboard_is_byte_for_byte_reproducible_and_separates_the_floor_plan(
     # a - b is -0.1 in one house and +0.1 in the other: a statistical tie
     assert (
         "| 1= | a | 0.300 [0.200, 0.400] |" in comparable
-        and "| 2 / 1 | process | none | 1 (61), – | – |" in comparable
+        and "| 2 / 1 | no sandbox | none | 1 (61), – | – |" in comparable
     )
     assert "| 1= | b | 0.300 [0.300, 0.300] |" in comparable and "depth, pose" in comparable
     assert "| 1 | sf | 0.500 [0.500, 0.500] |" in with_map and "sf" not in comparable

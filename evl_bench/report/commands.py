@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import os
 import shlex
 import sys
+from pathlib import Path
 
 SUMMARIES = {
     "report": "write the results as a static HTML site (leaderboard, task splits, agents, episodes, houses)"
@@ -21,8 +23,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     if args.n_boot < 1:
         print("error: --n-boot must be at least 1", file=sys.stderr)
         return 2
-    command = shlex.join(["evl-bench", "leaderboard", "--results", args.results, *[
-        x for b in args.bundle for x in ("--bundle", b)]])  # fmt: skip
+    command = report_command(args.results, args.bundle)
     try:
         records, bundles = load_results(args.results, args.bundle, registry_task_hash)
         built = build_site(
@@ -38,6 +39,27 @@ def cmd_report(args: argparse.Namespace) -> int:
         f"{built.images_drawn}, cached {built.images_reused}, removed {built.images_pruned}; {built.seconds:.0f} s"
     )
     return 0
+
+
+def shown_path(path: str, cwd: str | os.PathLike[str] | None = None) -> str:
+    """``path`` as the report may show it: relative to ``cwd`` (default: the working directory) when it
+    lies inside it, else its last part; never the absolute path of the machine that built it."""
+    p = Path(path)
+    if not p.is_absolute():
+        return p.as_posix()
+    base = Path(cwd if cwd is not None else Path.cwd()).resolve()
+    try:
+        return p.resolve().relative_to(base).as_posix() or "."
+    except ValueError:
+        return p.name or "."
+
+
+def report_command(results: str, bundles: list[str], cwd: str | os.PathLike[str] | None = None) -> str:
+    """The command that builds the report again, as its index names it (paths by :func:`shown_path`)."""
+    parts = ["evl-bench", "report", "--results", shown_path(results, cwd)]
+    for b in bundles:
+        parts += ["--bundle", shown_path(b, cwd)]
+    return shlex.join(parts)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -14,6 +14,7 @@ from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
 from evl_bench.scoring.leaderboard import Block, Comment, Heading, Paragraph, Table
+from evl_bench.scoring.palette import short_name
 
 #: Shared by every page (``assets/report.css``); system fonts only, nothing fetched.
 CSS = """\
@@ -43,6 +44,13 @@ img { max-width: 100%; height: auto; border: 1px solid #eaeef2; }
 .figs img { width: calc(50% - 6px); min-width: 420px; }
 .note { color: #57606a; border-left: 3px solid #d0d7de; padding-left: 8px; }
 .chips a { display: inline-block; margin: 0 6px 4px 0; }
+.summaries { display: grid; grid-template-columns: repeat(auto-fill, minmax(360px, 1fr)); gap: 4px 20px; }
+.summaries h3 { margin: 8px 0 2px; font-size: 14px; }
+table.summary { font-size: 12.5px; margin: 2px 0 6px; }
+table.summary td { padding: 1px 6px; white-space: nowrap; }
+table.summary tr.group td { background: #fff; color: #57606a; font-size: 11.5px; border-left: none; border-right: none; }
+.lead { color: #57606a; margin: 2px 0 6px; }
+.command { white-space: pre-wrap; word-break: break-all; }
 svg text { font: 11px system-ui, "DejaVu Sans", sans-serif; fill: #1b1f24; }
 """
 
@@ -127,13 +135,39 @@ def _cell(text: str) -> str:
     return inline(text)
 
 
+def name_link(href: str | None, name: str) -> str:
+    """An agent's name where it has to fit: its short name (``palette.short_name``), the whole name on
+    hover (``title``), linked to ``href`` when given."""
+    short = short_name(name)
+    title = f' title="{esc(name)}"' if short != name else ""
+    if href is None:
+        return f"<span{title}>{esc(short)}</span>"
+    return f'<a href="{esc(href)}"{title}>{esc(short)}</a>'
+
+
+def summary_table(
+    columns: Sequence[str], groups: Sequence[tuple[str | None, Sequence[Sequence[str]]]]
+) -> str:
+    """A compact table (not sortable) of already escaped HTML cells, its rows in groups each under a
+    one-line label (None: no label)."""
+    head = "".join(f"<th>{esc(c)}</th>" for c in columns)
+    body = []
+    for label, rows in groups:
+        if label is not None and rows:
+            body.append(f'<tr class="group"><td colspan="{len(columns)}">{esc(label)}</td></tr>')
+        body += ["<tr>" + "".join(f"<td>{c}</td>" for c in row) + "</tr>" for row in rows]
+    return f'<table class="summary"><thead><tr>{head}</tr></thead><tbody>{"".join(body)}</tbody></table>'
+
+
 def table(
     columns: Sequence[str],
     rows: Iterable[Sequence[Any]],
     links: Callable[[int, int], str | None] | None = None,
     sortable: bool = True,
+    names: Callable[[int, int], str | None] | None = None,
 ) -> str:
-    """An HTML table of strings; ``links(row, col)`` gives a cell's href (None: plain text)."""
+    """An HTML table of strings; ``links(row, col)`` gives a cell's href (None: plain text);
+    ``names(row, col)`` the agent whose name a cell shows (written with :func:`name_link`)."""
     head = "".join(f"<th>{esc(c)}</th>" for c in columns)
     body = []
     for i, row in enumerate(rows):
@@ -141,7 +175,11 @@ def table(
         for j, v in enumerate(row):
             text = "" if v is None else str(v)
             href = links(i, j) if links else None
-            content = link(href, text) if href else _cell(text)
+            name = names(i, j) if names else None
+            if name is not None and text.startswith(name):  # the name, and what follows it as text
+                content = name_link(href, name) + esc(text[len(name) :])
+            else:
+                content = link(href, text) if href else _cell(text)
             cells.append(f'<td class="num">{content}</td>' if _numeric(text) else f"<td>{content}</td>")
         body.append("<tr>" + "".join(cells) + "</tr>")
     cls = ' class="sortable"' if sortable else ""
@@ -186,7 +224,12 @@ def blocks_html(
             ) -> str | None:
                 return agent_href(agents[i]) if j == target else None
 
-            out.append(table(cols, b.frame.astype(str).values.tolist(), href))
+            def name(
+                i: int, j: int, agents: tuple[str, ...] = agents, target: int | None = target
+            ) -> str | None:
+                return agents[i] if j == target else None
+
+            out.append(table(cols, b.frame.astype(str).values.tolist(), href, names=name))
     return "\n".join(out)
 
 

@@ -29,22 +29,37 @@ import pandas as pd
 import evl_bench
 from evl_bench.env.tasks import get_task, task_slug
 from evl_bench.report import images
-from evl_bench.report.html import CSS, SORT_JS, blocks_html, curve_svg, esc, facts, link, page, slug, table
+from evl_bench.report.describe import describe_agent, reproduce_command, shown_reference
+from evl_bench.report.html import (
+    CSS,
+    SORT_JS,
+    blocks_html,
+    curve_svg,
+    esc,
+    facts,
+    link,
+    name_link,
+    page,
+    slug,
+    summary_table,
+    table,
+)
 from evl_bench.results.frame import records_frame
 from evl_bench.results.trajectory import NoPath, trajectory_of
-from evl_bench.runner.records import SCORED, RecordError, isolation_mode
+from evl_bench.runner.records import SCORED, RecordError
 from evl_bench.scoring import checks, stats
 from evl_bench.scoring.bundle import Bundle
 from evl_bench.scoring.leaderboard import (
     PROTOCOL_TITLES,
     Block,
     Heading,
+    Table,
     agent_version,
     leaderboard_blocks,
     records_date,
 )
 from evl_bench.scoring.official import partition
-from evl_bench.scoring.tables import auc_horizon, by_agent, has_path, protocol_of, sections
+from evl_bench.scoring.tables import auc_horizon, by_agent, has_path, isolation_words, protocol_of, sections
 
 MARKER = ".evl-bench-report"  # in an output folder this command made (it may clean it)
 OWNED = ("index.html", "assets", "tasks", "agents", "episodes", "houses")
@@ -205,12 +220,16 @@ class Site:
         agents = by_agent(self.records)
         v = sorted({d.get("schema_version", 1) for d in self.records})
         n_v2 = sum(1 for d in self.records if has_path(d))
+        lead = (
+            f'<p class="lead">{len(self.records)} episodes of {len(agents)} agents on {len(self.sections)} task '
+            f"splits in {len(self.houses)} houses. mIoU: mean final mIoU with its 95 % interval over houses; "
+            "rank: 1 + the agents clearly better (the full leaderboard below says how).</p>"
+        )
+        summaries = self.summaries()
         intro = (
-            f"<p>{len(self.records)} episode records of {len(agents)} agents on {len(self.sections)} task "
-            f"splits in {len(self.houses)} houses (records schema {', '.join(map(str, v)) or '–'}; {n_v2} hold "
-            "their path and have a trajectory map). Built by <code>evl-bench report</code> "
-            f"(evl-bench {esc(evl_bench.__version__)}) from the result files only; every table sorts by a "
-            "click on its header.</p>"
+            f"<p>Records schema {', '.join(map(str, v)) or '–'}; {n_v2} records hold their path and have a "
+            f"trajectory map. Built by <code>evl-bench report</code> (evl-bench {esc(evl_bench.__version__)}) "
+            "from the result files only; every table below sorts by a click on its header.</p>"
             '<p class="chips"><a href="#leaderboard">Leaderboard</a> <a href="#splits">Task splits</a> '
             '<a href="#agents">Agents</a> <a href="#houses">Houses</a></p>'
         )
@@ -227,19 +246,58 @@ class Site:
                        ", ".join(sorted({", ".join(sorted(d["privileged"])) or "none" for d in recs})),
                        agent_version(recs)] for a, recs in agents.items()]  # fmt: skip
         agent_table = table(["Agent", "Task splits", "Episodes", "Privileged", "Agent version (code)"],
-                            agent_rows, lambda i, j: agent_page(names[i]) if j == 0 else None)  # fmt: skip
+                            agent_rows, lambda i, j: agent_page(names[i]) if j == 0 else None,
+                            names=lambda i, j: names[i] if j == 0 else None)  # fmt: skip
         houses = sorted(self.houses)
         house_rows = [[f"house {seed}", size, ", ".join(sorted({f"{d['task_id']} · {d['split']}" for d in recs})),
                        len(recs)] for (size, seed), recs in ((k, self.houses[k]) for k in houses)]  # fmt: skip
         house_table = table(["House", "Size", "Task splits", "Episodes"], house_rows,
                             lambda i, j: house_page(*houses[i]) if j == 0 else None)  # fmt: skip
         body = (
-            f"<h1>evl-bench report</h1>\n{intro}\n"
+            f"<h1>evl-bench report</h1>\n{lead}\n{summaries}\n{intro}\n"
             f'<div id="leaderboard">{board}</div>\n'
             f'<h2 id="splits">Task splits</h2>\n{splits}\n<h2 id="agents">Agents</h2>\n{agent_table}\n'
             f'<h2 id="houses">Houses</h2>\n{house_table}'
         )
         return page("evl-bench report", body, "")
+
+    def summaries(self) -> str:
+        """One compact table per task split (rank, agent, mIoU with its interval, the protocol's count),
+        from the leaderboard's tables, in its order (official first)."""
+        out = []
+        section: tuple[str, str] | None = None
+        groups: list[tuple[str | None, list[list[str]]]] = []
+        count_col = "#Annotate"
+        label: str | None = None
+
+        def close() -> None:
+            if section is not None and groups:
+                t, sp = section
+                official = " (official)" if sp.startswith("challenge:") else ""
+                title = link(task_page(t, sp), f"{t} · {sp}") + esc(official)
+                cols = ["Rank", "Agent", "mIoU", count_col]
+                out.append(f"<div><h3>{title}</h3>{summary_table(cols, groups)}</div>")
+
+        for b in self.blocks:
+            if isinstance(b, Heading) and b.section is not None:
+                close()
+                section, groups, label = b.section, [], None
+            elif isinstance(b, Heading) and section is not None:
+                label = (None if b.text.startswith("Comparable") else
+                         "with the floor plan (ranked apart)" if "floor plan" in b.text else "incomplete (not ranked)")  # fmt: skip
+            elif isinstance(b, Table) and section is not None:
+                f = b.frame
+                count_col = next((c for c in ("#Annotate", "#Steps") if c in f.columns), count_col)
+                rows = []
+                for i, agent in enumerate(b.agents):
+                    rank = str(f["Rank"].iloc[i]) if "Rank" in f.columns else "–"
+                    miou, _, ci = str(f["mIoU"].iloc[i]).partition(" ")
+                    rows.append([esc(rank), name_link(agent_page(agent), agent),
+                                 f'{esc(miou)} <span class="ci">{esc(ci)}</span>',
+                                 esc(str(f[count_col].iloc[i]).partition(" ")[0])])  # fmt: skip
+                groups.append((label, rows))
+        close()
+        return f'<div class="summaries">{"".join(out)}</div>'
 
     def section_blocks(self, key: Key) -> list[Block]:
         """The leaderboard's blocks of one task split (its heading to the next heading as high)."""
@@ -296,7 +354,7 @@ class Site:
         return page(f"{t} · {s}", body, "../", [(None, f"{t} · {s}")])
 
     def agent(self, agent: str, recs: list[dict[str, Any]]) -> str:
-        parts = [f"<h1>{esc(agent)}</h1>"]
+        parts = [f"<h1>{esc(agent)}</h1>", f"<p>{esc(describe_agent(agent, recs))}</p>"]
         by_section = sections(recs)
         summary = []
         for (t, s), srecs in by_section.items():
@@ -309,12 +367,14 @@ class Site:
         for (t, s), srecs in by_section.items():
             rows = [self.rows[_ek(d)] for d in srecs]
             parts.append(f'<h2 id="{slug(f"{t}__{s}")}">{link(f"../{task_page(t, s)}", f"{t} · {s}")}</h2>')
-            refs = sorted({str(d.get("agent_ref")) for d in srecs if d.get("agent_ref")})
+            refs = sorted({shown_reference(d.get("agent_ref")) for d in srecs if d.get("agent_ref")})
+            command, needs = reproduce_command(t, s, srecs)
             parts.append(facts([
                 ("Agent version (code)", esc(agent_version(srecs))),
                 ("Loaded as", esc(", ".join(refs) or "–")),
+                ("Runs again with", f'<code class="command">{esc(command)}</code>' + (f"<br>{esc(needs)}" if needs else "")),
                 ("Privileged", esc(", ".join(sorted({", ".join(sorted(d["privileged"])) or "none" for d in srecs})))),
-                ("Isolation", esc(", ".join(sorted({isolation_mode(d) for d in srecs})))),
+                ("Isolation", esc(isolation_words(srecs))),
                 ("Records", esc(f"{len(srecs)} episodes ({sum(d['status'] == 'ok' for d in srecs)} ok), schema "
                                 f"{', '.join(sorted({str(d.get('schema_version', 1)) for d in srecs}))}, "
                                 f"dated {records_date(srecs)}")),
@@ -359,7 +419,7 @@ class Site:
              esc(f"{d['n_steps']}, {d['n_annotations']}, {d['n_collects']}, {_num(r['n_collisions'])}")),
             ("Privileged", esc(", ".join(sorted(d["privileged"])) or "none")),
             ("Agent version (code)", esc(agent_version([d]))),
-            ("Isolation, records schema", esc(f"{isolation_mode(d)}, {d.get('schema_version', 1)}")),
+            ("Isolation, records schema", esc(f"{isolation_words([d])}, {d.get('schema_version', 1)}")),
             ("Recorded", esc(f"{(d.get('created') or '–')[:19]}, {_num(d.get('wall_time_s'), 0)} s")),
         ]  # fmt: skip
         if has_path(d):
@@ -450,7 +510,7 @@ def build_site(
     *,
     bundles: Sequence[Bundle] = (),
     verified: frozenset[tuple[str, str, str]] = frozenset(),
-    command: str = "evl-bench leaderboard",
+    command: str = "evl-bench report",
     render: bool = True,
     n_boot: int = stats.N_BOOT,
     log: Callable[[str], None] = lambda msg: None,

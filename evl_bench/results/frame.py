@@ -10,16 +10,17 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from evl_bench.runner.records import SCORED, RecordError, isolation_mode, read_results_file
+from evl_bench.runner.records import SCORED, RecordError, read_results_file
 from evl_bench.scoring import checks
 from evl_bench.scoring.bundle import MANIFEST, verify_bundle
 from evl_bench.scoring.leaderboard import load_results
-from evl_bench.scoring.tables import auc_horizon, episode_auc, n_collisions, protocol_of
+from evl_bench.scoring.tables import auc_horizon, episode_auc, isolation_words, n_collisions, protocol_of
 
 #: The frame's columns, in order. Metrics, ``auc`` and ``n_collisions`` are missing (NaN / <NA>) where
 #: the record has none: an episode the benchmark failed (status ``error``), a schema-1 record's
 #: collisions. ``agent_version`` and ``agent_sha256`` come from schema-2 ``agent_identity`` (missing in
-#: schema 1); ``privileged`` is comma-separated (empty: none); ``auc`` is the AUC@``auc_n`` of
+#: schema 1); ``privileged`` is comma-separated (empty: none); ``isolation`` is ``"sandbox"`` (the record's
+#: ``isolation.mode`` ``"bwrap"``) or ``"no sandbox"`` (``"process"``), the leaderboard's words; ``auc`` is the AUC@``auc_n`` of
 #: ``evl_bench.scoring.tables.episode_auc``, the leaderboard's.
 COLUMNS = (
     "agent", "task_id", "task_hash", "protocol", "split", "episode", "house_seed", "start_index",
@@ -43,7 +44,7 @@ def _row(d: dict[str, Any]) -> dict[str, Any]:
         "auc": episode_auc(d, protocol) if scored else np.nan, "auc_n": auc_horizon(protocol),
         "n_annotations": d["n_annotations"], "n_collects": d["n_collects"], "n_steps": d["n_steps"],
         "n_collisions": n_collisions(d) if scored else None, "privileged": ",".join(sorted(d["privileged"])),
-        "isolation": isolation_mode(d), "schema_version": d["schema_version"],
+        "isolation": isolation_words([d]), "schema_version": d["schema_version"],
         "agent_version": ident.get("version"), "agent_sha256": ident.get("sha256"),
         "created": d.get("created") or None, "wall_time_s": d.get("wall_time_s"),
     }  # fmt: skip

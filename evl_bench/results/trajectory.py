@@ -1,10 +1,13 @@
 """Trajectory maps (the paper's Fig. 3 and 6): where an agent went in one episode and what it chose to
 annotate, drawn from a schema-2 record's path with no retraining.
 
-The floor plan coloured by class (``world.draw.plot_plan``), the path coloured by time, the start,
-the annotated views (numbered markers with their view cone), the collected views, the collisions and
-the episode's reference views; under it a strip of the annotated views' RGB thumbnails, rendered at
-the recorded poses. Schema-1 records hold no path: :class:`NoPath`.
+The floor plan coloured by class (``world.draw.plot_plan``), zoomed to where the episode happened
+(:func:`zoom_box`: the path, its views and the reference views, with a margin), with the whole house
+beside it as context (the zoomed part framed); on the plan the path coloured by time, the start, the
+annotated views (numbered markers with their view cone; the numbers placed by :func:`place_labels`
+so that they neither overlap nor leave the map), the collected views, the collisions and the
+episode's reference views; under it a strip of the annotated views' RGB thumbnails, rendered at the
+recorded poses. Schema-1 records hold no path: :class:`NoPath`.
 """
 
 from __future__ import annotations
@@ -25,6 +28,15 @@ from evl_bench.world.geometry import CameraConfig, Pose2D
 #: Thumbnails in the strip at most (evenly spaced over the annotations, the first and last kept).
 MAX_THUMBS = 12
 CONE_M = 0.8  # drawn length of a view cone
+ZOOM_MARGIN_M = CONE_M + 0.4  # around what the episode drew
+ZOOM_MIN_M = 3.0  # the zoomed map spans at least this much each way
+LABEL_PT = 7  # the annotations' numbers
+#: Where a number may stand from its marker, in points, tried in this order (near first).
+LABEL_OFFSETS = tuple(
+    (round(r * math.cos(math.radians(a)), 2), round(r * math.sin(math.radians(a)), 2))
+    for r in (7.0, 12.0, 18.0, 26.0)
+    for a in (45, 135, -45, -135, 90, 0, 180, -90)
+)
 
 
 class NoPath(RecordError):
@@ -106,6 +118,67 @@ def reference_poses(record: dict[str, Any], nav: Any) -> list[Pose2D]:
     return refs
 
 
+Box = tuple[float, float, float, float]  # x0, y0, x1, y1
+
+
+def zoom_box(points: Iterable[tuple[float, float]], house: Box, margin: float = ZOOM_MARGIN_M,
+             min_span: float = ZOOM_MIN_M) -> Box:  # fmt: skip
+    """The part of the house a map shows: the bounding box of ``points`` with ``margin`` around, at least
+    ``min_span`` wide and deep (grown about its centre), shifted into ``house`` and no larger than it."""
+    xs, ys = zip(*points, strict=True)
+    box = []
+    for lo, hi, h0, h1 in ((min(xs), max(xs), house[0], house[2]), (min(ys), max(ys), house[1], house[3])):
+        lo, hi = lo - margin, hi + margin
+        if hi - lo < min_span:
+            mid = (lo + hi) / 2
+            lo, hi = mid - min_span / 2, mid + min_span / 2
+        span = min(hi - lo, h1 - h0)
+        lo = min(max(lo, h0), h1 - span)
+        box.append((lo, lo + span))
+    (x0, x1), (y0, y1) = box
+    return (x0, y0, x1, y1)
+
+
+def _overlaps(a: Box, b: Box) -> bool:
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
+
+
+def place_labels(
+    anchors: list[tuple[float, float]],
+    sizes: list[tuple[float, float]],
+    bounds: Box,
+    offsets: tuple[tuple[float, float], ...],
+    keep_clear: list[Box] = (),  # type: ignore[assignment]
+) -> list[tuple[float, float]]:
+    """For each label (in order), the first of ``offsets`` from its anchor at which its box (``sizes``:
+    width, height, centred there) lies inside ``bounds`` and overlaps no label placed before it nor a
+    box of ``keep_clear`` (e.g. the markers); where none does, the offset whose box overlaps the fewest,
+    moved inside ``bounds``. All in one unit (display pixels)."""
+    placed: list[Box] = []
+    out = []
+    for (ax_, ay), (w, h) in zip(anchors, sizes, strict=True):
+
+        def box(o: tuple[float, float], ax_: float = ax_, ay: float = ay, w: float = w, h: float = h) -> Box:
+            return (ax_ + o[0] - w / 2, ay + o[1] - h / 2, ax_ + o[0] + w / 2, ay + o[1] + h / 2)
+
+        def inside(b: Box) -> bool:
+            return b[0] >= bounds[0] and b[1] >= bounds[1] and b[2] <= bounds[2] and b[3] <= bounds[3]
+
+        def clashes(b: Box) -> int:
+            return sum(_overlaps(b, o) for o in (*placed, *keep_clear))
+
+        best = next((o for o in offsets if inside(box(o)) and not clashes(box(o))), None)
+        if best is None:
+            o = min(offsets, key=lambda o: (clashes(box(o)), not inside(box(o))))
+            b = box(o)
+            dx = max(bounds[0] - b[0], 0.0) - max(b[2] - bounds[2], 0.0)
+            dy = max(bounds[1] - b[1], 0.0) - max(b[3] - bounds[3], 0.0)
+            best = (o[0] + dx, o[1] + dy)
+        placed.append(box(best))
+        out.append(best)
+    return out
+
+
 def thumb_steps(annotated: list[int], n: int = MAX_THUMBS) -> list[int]:
     """At most ``n`` of the annotated steps, evenly spaced, the first and the last kept."""
     if len(annotated) <= n:
@@ -122,6 +195,31 @@ def _cone(ax: Any, pose: Pose2D, fov_deg: float, colour: Any) -> None:
                        ec="k", lw=0.4, alpha=0.35, zorder=7))  # fmt: skip
 
 
+def _number_annotations(fig: Any, ax: Any, numbered: list[Pose2D], annotated: list[Pose2D]) -> None:
+    """Write 1..n next to the ``numbered`` views (the strip's), each where it overlaps no other number
+    nor an annotated view's marker and stays inside the map (:func:`place_labels`), with a leader line
+    when it had to stand off."""
+    ax.apply_aspect()  # the map's final box (equal aspect), before positions are read
+    to_px = ax.transData.transform
+    px_per_pt = fig.dpi / 72
+    anchors = [tuple(to_px((p.x, p.y))) for p in numbered]
+    marker = 3.5 * px_per_pt
+    clear = [
+        (x - marker, y - marker, x + marker, y + marker) for x, y in (to_px((p.x, p.y)) for p in annotated)
+    ]
+    sizes = [((0.62 * len(str(k + 1)) + 1.0) * LABEL_PT * px_per_pt, 1.8 * LABEL_PT * px_per_pt)
+             for k in range(len(numbered))]  # fmt: skip
+    b = ax.bbox
+    offsets = tuple((dx * px_per_pt, dy * px_per_pt) for dx, dy in LABEL_OFFSETS)
+    placed = place_labels(anchors, sizes, (b.x0 + 2, b.y0 + 2, b.x1 - 2, b.y1 - 2), offsets, clear)
+    for k, (p, (dx, dy)) in enumerate(zip(numbered, placed, strict=True)):
+        far = math.hypot(dx, dy) > 8 * px_per_pt
+        ax.annotate(str(k + 1), (p.x, p.y), xytext=(dx / px_per_pt, dy / px_per_pt), textcoords="offset points",
+                    ha="center", va="center", fontsize=LABEL_PT, weight="bold", zorder=13,
+                    arrowprops={"arrowstyle": "-", "lw": 0.5, "color": "k", "shrinkA": 0, "shrinkB": 2} if far else None,
+                    bbox={"fc": "w", "ec": "none", "alpha": 0.7, "pad": 0.4})  # fmt: skip
+
+
 def draw_trajectory(record: dict[str, Any], out: str | os.PathLike, thumb: int = 96) -> Path:
     """Write the episode's trajectory map as a PNG at ``out`` (see the module docstring); returns it."""
     import matplotlib
@@ -129,6 +227,7 @@ def draw_trajectory(record: dict[str, Any], out: str | os.PathLike, thumb: int =
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
+    from matplotlib.patches import Rectangle
 
     from evl_bench.env.tasks import get_task
     from evl_bench.world.draw import plot_plan
@@ -145,17 +244,57 @@ def draw_trajectory(record: dict[str, Any], out: str | os.PathLike, thumb: int =
     scene = get_renderer().load(spec, camera)
     thumbs = [scene.render(traj.pose_at(s)).rgb for s in shown]
 
-    fig = plt.figure(figsize=(9, 9 * spec.depth / spec.width + (2.2 if thumbs else 0.6)))
-    rows = (spec.depth / spec.width * 4, 1.0) if thumbs else (1.0,)
-    gs = fig.add_gridspec(len(rows), 1, height_ratios=rows)
-    ax = fig.add_subplot(gs[0])
-    plot_plan(ax, spec)
     xy = np.array([[p.x, p.y] for p in [traj.start, *traj.poses]])
+    box = zoom_box(
+        [*map(tuple, xy), *((p.x, p.y) for p in refs)], (-0.3, -0.3, spec.width + 0.3, spec.depth + 0.3)
+    )
+    map_w = 6.2  # inches: the zoomed map's column
+    map_h = float(np.clip(map_w * (box[3] - box[1]) / (box[2] - box[0]), 3.2, 7.5))
+    strip_h = min(1.25, 8.3 / max(len(thumbs), 1) / 1.07)  # the strip's images, 8.3 in wide
+    fig = plt.figure(figsize=(9, map_h + (strip_h + 0.9 if thumbs else 0.3) + 0.9))
+    rows = (map_h, strip_h) if thumbs else (map_h,)
+    gs = fig.add_gridspec(len(rows), 1, height_ratios=rows, hspace=0.3, top=1 - 0.85 / fig.get_figheight(),
+                          bottom=0.45 / fig.get_figheight(), left=0.07, right=0.98)  # fmt: skip
+    top = gs[0].subgridspec(1, 2, width_ratios=(map_w, 9 - map_w), wspace=0.08)
+    side = top[1].subgridspec(3, 1, height_ratios=(1.0, 0.07, 1.6), hspace=0.35)
+    ax = fig.add_subplot(top[0])
+    plot_plan(ax, spec)
+    plan_legend = ax.get_legend()  # the classes: moved beside the map, under the context
+    class_handles = list(plan_legend.legend_handles) if plan_legend is not None else []
+    class_labels = [t.get_text() for t in plan_legend.get_texts()] if plan_legend is not None else []
+    if plan_legend is not None:
+        plan_legend.remove()
+    ax.set_xlim(box[0], box[2])
+    ax.set_ylim(box[1], box[3])
+    for t in list(ax.texts):  # room names: those of rooms outside the map go
+        x, y = t.get_position()
+        if box[0] <= x <= box[2] and box[1] <= y <= box[3]:
+            t.set_clip_on(True)
+        else:
+            t.remove()
+    ctx = fig.add_subplot(side[0])
+    plot_plan(ctx, spec)
+    if ctx.get_legend() is not None:
+        ctx.get_legend().remove()
+    for t in list(ctx.texts):  # too small to read there
+        t.remove()
+    ctx.plot(xy[:, 0], xy[:, 1], color="k", lw=0.8, zorder=6)
+    ctx.add_patch(Rectangle((box[0], box[1]), box[2] - box[0], box[3] - box[1], fill=False, ec="k", lw=1.2,
+                            ls="--", zorder=7))  # fmt: skip
+    ctx.set_title("the whole house (dashed: the map)", fontsize=7)
+    ctx.tick_params(labelsize=6)
     segments = np.stack([xy[:-1], xy[1:]], axis=1)
     line = LineCollection(list(segments), cmap="viridis", lw=2.0, zorder=6)
     line.set_array(np.arange(1, len(xy)))
     ax.add_collection(line)
-    fig.colorbar(line, ax=ax, orientation="horizontal", fraction=0.04, pad=0.06, label="step")
+    cax = fig.add_subplot(side[1])
+    fig.colorbar(line, cax=cax, orientation="horizontal")
+    cax.set_title("step", fontsize=7)
+    cax.tick_params(labelsize=6)
+    leg_ax = fig.add_subplot(side[2])
+    leg_ax.set_axis_off()
+    leg_ax.legend(class_handles, class_labels, fontsize=6, loc="upper left", ncol=2, frameon=False,
+                  handlelength=1.2, columnspacing=0.8, borderaxespad=0.0)  # fmt: skip
     ax.scatter(
         [p.x for p in refs], [p.y for p in refs], marker="^", s=14, c="0.3", zorder=6, label="reference views"
     )
@@ -173,26 +312,22 @@ def draw_trajectory(record: dict[str, Any], out: str | os.PathLike, thumb: int =
         _cone(ax, p, camera.fovy_deg, "tab:orange")
         ax.scatter([p.x], [p.y], marker="o", s=30, c="tab:orange", ec="k", lw=0.5, zorder=9,
                    label="Annotate (view cone)" if k == 0 else None)  # fmt: skip
-        if s in shown:
-            ax.annotate(str(shown.index(s) + 1), (p.x, p.y), xytext=(3, 3), textcoords="offset points",
-                        fontsize=7, weight="bold", zorder=10)  # fmt: skip
+    _number_annotations(fig, ax, [traj.pose_at(s) for s in shown], [traj.pose_at(s) for s in traj.annotated])
     ax.scatter([traj.start.x], [traj.start.y], marker="*", s=160, c="gold", ec="k", zorder=11, label="start")
     m = record["metrics"]
+    agent = str(record["agent"]).replace("$", r"\$")  # shown as typed, never as mathtext
     ax.set_title(
-        f"{record['agent']} · {record['task_id']} {record['split']} episode {record['episode']} "
-        f"(house {record['house_seed']}, start {record['start_index']}): {record['n_steps']} steps, "
+        f"{agent} · {record['task_id']} {record['split']} episode {record['episode']}\n"
+        f"house {record['house_seed']}, start {record['start_index']}: {record['n_steps']} steps, "
         f"{record['n_annotations']} Annotate, {record['n_collects']} Collect, {len(traj.collisions)} "
         f"collision{'' if len(traj.collisions) == 1 else 's'}; final mIoU {m.get('miou', float('nan')):.3f}",
         fontsize=8,
         pad=16,
     )
-    classes = ax.get_legend()  # plot_plan's, of the classes (upper right, outside the plan)
     handles, labels = ax.get_legend_handles_labels()
-    # the markers' legend in one row between the title and the plan: the classes' fill the right side
+    # the markers' legend in one row between the title and the plan
     ax.legend(handles, labels, fontsize=7, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=len(labels),
               frameon=False, handletextpad=0.3, columnspacing=1.2)  # fmt: skip
-    if classes is not None:
-        ax.add_artist(classes)
     if thumbs:
         strip = fig.add_subplot(gs[1])
         gap = np.full((thumb, max(2, thumb // 16), 3), 255, np.uint8)

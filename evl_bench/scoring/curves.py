@@ -9,14 +9,17 @@ mean over the same episodes, solid up to where the agent's last episode ended an
 
 One PNG per (task, split) and x axis, ``<task slug>__<split>__vs_steps.png`` and
 ``..._vs_annotations.png``, with two panels (mIoU above, pixel accuracy below); each agent keeps
-its colour and line style in every figure (:mod:`evl_bench.scoring.palette`), its final value is
-written at the right end of its line, and the legend lies below the panels, outside the data.
-The PNG bytes depend on the records only (fixed size and dpi, no metadata), so committed figures
-regenerate byte for byte.
+its colour, line style and marker in every figure (:mod:`evl_bench.scoring.palette`), its final
+value and short name are written right of the axes at its line's end (nudged apart, never on the
+data), and the legend lies below the panels, outside the data, in as many columns as its longest
+entry allows. The PNG is cut to what the figure draws (nothing clipped, whatever the names) and its
+bytes depend on the records only (fixed dpi, no metadata), so committed figures regenerate byte for
+byte.
 """
 
 from __future__ import annotations
 
+import hashlib
 import io
 import math
 import os
@@ -29,8 +32,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
-from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
+from matplotlib.backends.backend_agg import RendererAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.font_manager import FontProperties  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 from PIL import Image  # noqa: E402
@@ -39,7 +43,7 @@ from evl_bench.env.tasks import task_slug  # noqa: E402
 from evl_bench.runner.records import SCORED  # noqa: E402
 from evl_bench.scoring import checks, stats  # noqa: E402
 from evl_bench.scoring.leaderboard import MAP_KEYS  # noqa: E402
-from evl_bench.scoring.palette import agent_colour, agent_linestyle  # noqa: E402
+from evl_bench.scoring.palette import agent_colour, agent_linestyle, agent_marker, short_name  # noqa: E402
 from evl_bench.scoring.tables import by_agent, house_of, sections  # noqa: E402
 
 __all__ = [
@@ -64,7 +68,10 @@ DPI = 100
 WIDTH_IN = 9.6
 PANEL_IN = 3.1  # height of one panel
 LABEL_PT = 7.5  # end-of-line labels
-LEGEND_COLUMNS = 3
+LEGEND_COLUMNS = 3  # at most
+LEGEND_PT = 8.33  # matplotlib's "small" at the default 10 pt
+MARKERS_PER_LINE = 8
+PAD_IN = 0.12  # white space kept around what the figure draws
 PNG_COLOURS = 256
 
 
@@ -183,7 +190,9 @@ def draw_curves(
         colour, style = agent_colour(agent), agent_linestyle(agent)
         own = grid <= end[agent]
         label = (titles or {}).get(agent, agent)
-        ax.plot(grid[own], m[own], drawstyle="steps-post", color=colour, linestyle=style, lw=1.4, label=label)
+        every = max(1, int(own.sum()) // MARKERS_PER_LINE)
+        ax.plot(grid[own], m[own], drawstyle="steps-post", color=colour, linestyle=style, lw=1.4, label=label,
+                marker=agent_marker(agent), markersize=4.5, markevery=(_marker_offset(agent, every), every))  # fmt: skip
         ax.fill_between(grid[own], lo[own], hi[own], step="post", alpha=0.15, color=colour, linewidth=0)
         held = grid >= end[agent]
         if held.sum() > 1:
@@ -200,8 +209,14 @@ def draw_curves(
     return finals
 
 
+def _marker_offset(agent: str, every: int) -> int:
+    """Where an agent's markers start (a function of its name), so that lines of one recipe do not
+    stack their markers at the same steps."""
+    return int.from_bytes(hashlib.sha256(agent.encode()).digest()[:4], "big") % every
+
+
 def _label_ends(ax: Axes, finals: dict[str, float]) -> None:
-    """Write each final value and agent name right of the axes at its line's end, nudged apart."""
+    """Write each final value and agent's short name right of the axes at its line's end, nudged apart."""
     if not finals:
         return
     y0, y1 = ax.get_ylim()
@@ -209,7 +224,7 @@ def _label_ends(ax: Axes, finals: dict[str, float]) -> None:
     heights = spread_labels(frac, _label_gap(ax), -0.04, 1.04)
     for (agent, value), f, h in zip(finals.items(), frac, heights, strict=True):
         ax.annotate(
-            f"{value:.3f} {agent}",
+            plain(f"{value:.3f} {short_name(agent)}"),
             xy=(1.0, f),
             xycoords="axes fraction",
             xytext=(1.035, h),
@@ -238,7 +253,12 @@ def legend_title(agent: str, records: list[dict[str, Any]], scored: int, n: int)
     leaderboard ranks it apart) and ``(only k of n episodes)`` if its records miss episodes."""
     notes = ["floor plan"] if any(MAP_KEYS & set(r["privileged"]) for r in records) else []
     notes += [f"only {scored} of {n} episodes"] if scored < n else []
-    return agent + (f" ({'; '.join(notes)})" if notes else "")
+    return plain(agent + (f" ({'; '.join(notes)})" if notes else ""))
+
+
+def plain(text: str) -> str:
+    """``text`` as matplotlib shows it literally: an agent's name is never read as mathtext (``$``)."""
+    return text.replace("$", r"\$")
 
 
 def figure_name(task_id: str, split: str, x: str) -> str:
@@ -260,7 +280,8 @@ def curve_figure(
     houses = {house_of(r) for recs in agents.values() for r in _scored(recs)}
     extent = agent_extent(records, x)
     any_held = any(e < max(extent.values()) for e in extent.values())  # False for no scored episode
-    n_rows = math.ceil((len(counts) + 1 + any_held) / LEGEND_COLUMNS)
+    ncol = legend_columns([*titles.values(), BAND_TEXT, *([HELD_TEXT] if any_held else [])])
+    n_rows = math.ceil((len(counts) + 1 + any_held) / ncol)
     top_in, gap_in, bottom_in = 0.75, 0.25, 0.65 + 0.2 * n_rows
     height = top_in + 2 * PANEL_IN + gap_in + bottom_in
     fig = plt.figure(figsize=(WIDTH_IN, height), dpi=DPI)
@@ -291,40 +312,57 @@ def curve_figure(
         fontsize="small",
         color="#444444",
     )
-    _legend(fig, axes[0], finals["miou"], titles, any_held)
+    _legend(fig, axes[0], finals["miou"], titles, any_held, ncol)
     return fig
 
 
-def _legend(fig: Figure, ax: Axes, finals: dict[str, float], titles: dict[str, str], any_held: bool) -> None:
+def legend_columns(texts: list[str], width_in: float = WIDTH_IN) -> int:
+    """How many legend columns (at most :data:`LEGEND_COLUMNS`) fit the figure's width with the widest
+    of ``texts`` in each: a column is a handle, its pad, the text and the spacing to the next."""
+    prop = FontProperties(size=LEGEND_PT)
+    renderer = RendererAgg(1, 1, DPI)
+    widest = max(renderer.get_text_width_height_descent(t, prop, ismath=False)[0] for t in texts)
+    em = LEGEND_PT * DPI / 72
+    column = widest + (2.0 + 0.8 + 2.0) * em  # matplotlib's handlelength, handletextpad, columnspacing
+    return max(1, min(LEGEND_COLUMNS, int((width_in - 0.2) * DPI // column)))
+
+
+BAND_TEXT = "95 % band (houses resampled)"
+HELD_TEXT = "after the agent's last episode ended: held"
+
+
+def _legend(
+    fig: Figure, ax: Axes, finals: dict[str, float], titles: dict[str, str], any_held: bool, ncol: int
+) -> None:
     """One legend for both panels, below them: the agents by final mIoU (best first), the band and,
     where some line ends early, the held part."""
     lines = {line.get_label(): line for line in ax.get_lines()}
     order = sorted(titles, key=lambda a: (-finals.get(a, -math.inf), a))
     handles: list[Any] = [lines[titles[a]] for a in order if titles[a] in lines]
-    handles.append(Patch(color="#999999", alpha=0.3, label="95 % band (houses resampled)"))
+    handles.append(Patch(color="#999999", alpha=0.3, label=BAND_TEXT))
     if any_held:
-        handles.append(
-            Line2D([], [], color="#666666", linestyle=":", label="after the agent's last episode ended: held")
-        )
+        handles.append(Line2D([], [], color="#666666", linestyle=":", label=HELD_TEXT))
     fig.legend(
         handles=handles,
         loc="lower left",
         bbox_to_anchor=(0.01, 0.01),
-        ncol=LEGEND_COLUMNS,
-        fontsize="small",
+        ncol=ncol,
+        fontsize=LEGEND_PT,
         frameon=False,
     )
 
 
 def _png(fig: Figure) -> bytes:
-    """The figure as PNG bytes, its colours reduced to a 256-colour palette (a third of the size; the
-    lines, bands and text use far fewer colours), without metadata."""
-    canvas = FigureCanvasAgg(fig)
-    canvas.draw()
-    rgba = np.asarray(canvas.buffer_rgba())
+    """The figure as PNG bytes, cut to what it draws with :data:`PAD_IN` around (so that no label or
+    legend entry is clipped, however long), its colours reduced to a 256-colour palette (a third of the
+    size; the lines, bands and text use far fewer colours), without metadata."""
+    drawn = io.BytesIO()
+    fig.savefig(drawn, format="png", dpi=DPI, bbox_inches="tight", pad_inches=PAD_IN, facecolor="white")
     plt.close(fig)
-    image = Image.fromarray(rgba[..., :3]).quantize(
-        PNG_COLOURS, Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE
+    image = (
+        Image.open(drawn)
+        .convert("RGB")
+        .quantize(PNG_COLOURS, Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
     )
     buf = io.BytesIO()
     image.save(buf, format="PNG", optimize=True)

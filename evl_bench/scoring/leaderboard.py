@@ -170,7 +170,6 @@ def _split_size_note(n: int | None) -> str:
     )
 
 
-ISOLATION_TITLES = {"bwrap": "sandbox"}
 #: A cell the records cannot fill (schema-1 records hold no path and no agent identity).
 NOT_RECORDED = "–"
 
@@ -239,7 +238,7 @@ def section_blocks(
         f"{ok} / {err}" + (f" ({ae} agent failure{'s' if ae > 1 else ''})" if ae else "")
         for ok, err, ae in zip(df["ok"], df["errors"], df["agent_errors"], strict=True)
     ]
-    shown["Isolation"] = [ISOLATION_TITLES.get(m, m) for m in df["isolation"]]
+    shown["Isolation"] = list(df["isolation"])
     shown["Agent version (code)"] = [agent_version(agents[m]) for m in df["Method"]]
     shown["Records date"] = [records_date(agents[m]) for m in df["Method"]]
     shown = shown.rename(columns={"privileged": "Privileged"})
@@ -324,8 +323,8 @@ def leaderboard_blocks(
         f"records of schema 1 hold no path (nor an agent version): {NOT_RECORDED}. An episode whose "
         "agent failed ended there, was scored as it stood and counts in every mean (the agent failures in "
         "brackets); episodes that ended in a benchmark error are counted as errors and excluded from every "
-        "mean. Isolation: how the agent ran (sandbox: bubblewrap with limits; process: a plain child "
-        "process, as every run before the sandbox). "
+        "mean. Isolation: how the agent ran (sandbox: bubblewrap with limits; no sandbox: a plain child "
+        "process, as every run before the sandbox; a row whose records ran both ways counts each). "
         "Privileged: the information beyond the agent's own observations that it used (pose, depth, "
         "floor plan); agents using the floor plan are ranked apart, as the paper separates the space filler."),
         Heading(2, "Official results (challenge rounds)"),

@@ -43,6 +43,23 @@ Section = tuple[str, str]  # (task_id, split)
 #: What a bootstrap interval resamples: whole houses (the default, the leaderboard's), or episodes.
 RESAMPLE = ("house", "episode")
 DEFAULT_RESAMPLE = "house"
+#: The words every table, frame and page shows for a record's ``isolation.mode`` (records keep the
+#: stored value): ``"bwrap"`` ran in the bubblewrap sandbox, ``"process"`` in a plain child process.
+ISOLATION_WORDS = {"bwrap": "sandbox", "process": "no sandbox"}
+
+
+def isolation_words(records: Iterable[dict[str, Any]]) -> str:
+    """How the agent of ``records`` ran, in the words users read (:data:`ISOLATION_WORDS`; a mode
+    this evl-bench does not know is shown as stored): ``"sandbox"``, ``"no sandbox"``, or for records
+    that ran both ways each word with its number of records, e.g. ``"no sandbox (58), sandbox (14)"``."""
+    counts: dict[str, int] = {}
+    for r in records:
+        mode = isolation_mode(r)
+        word = ISOLATION_WORDS.get(mode, mode)
+        counts[word] = counts.get(word, 0) + 1
+    if len(counts) == 1:
+        return next(iter(counts))
+    return ", ".join(f"{w} ({n})" for w, n in sorted(counts.items())) or "–"
 
 
 def protocol_of(task_id: str, protocol: str | None = None) -> str:
@@ -170,7 +187,7 @@ def summarize(
     Columns: ``Method``; for each of mIoU, Acc, mIoU@10, the protocol's count (#Annotate or #Steps),
     #Collect, #Collisions and ``AUC@N`` the mean and ``<col>_lo`` / ``<col>_hi``; ``ok`` (scored:
     status ok or agent_error), ``errors`` (benchmark errors, excluded), ``agent_errors``;
-    ``privileged`` (a sorted tuple); ``isolation`` (the isolation modes of its records, e.g. "bwrap").
+    ``privileged`` (a sorted tuple); ``isolation`` (how its records ran, :func:`isolation_words`: e.g. "sandbox").
     ``AUC@N`` is the mean of :func:`episode_auc` over episodes, N = :func:`auc_horizon` of the
     protocol (``df.attrs["auc_n"]``). ``#Collisions`` (:func:`n_collisions`) is NaN for a row with a
     scored record that holds no path (schema 1). Rows are sorted by mIoU (best first), then name.
@@ -210,7 +227,7 @@ def summarize(
             ok=len(ok),
             errors=len(recs) - len(ok),
             agent_errors=sum(r["status"] == "agent_error" for r in ok),
-            isolation="+".join(sorted({isolation_mode(r) for r in recs})),
+            isolation=isolation_words(recs),
             privileged=tuple(sorted({p for r in recs for p in r["privileged"]})),
         )
         rows.append(row)

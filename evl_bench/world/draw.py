@@ -78,8 +78,10 @@ def _nav_grid(spec: HouseSpec):
     return NavGrid.from_house(spec)
 
 
-def plot_plan(ax, spec: HouseSpec, nav=None) -> None:
-    """Draw the floor plan on a matplotlib axis: floor, walls, furniture by class, navigable cells."""
+def plot_plan(ax, spec: HouseSpec, nav=None, legend: str = "right") -> None:
+    """Draw the floor plan on a matplotlib axis: floor, walls, furniture by class, navigable cells; the
+    classes' legend outside the plan, right of it (``legend="right"``) or under it (``"below"``, where
+    something else stands to its right)."""
     from matplotlib.patches import Patch, Polygon, Rectangle
 
     pal = np.array(palette()) / 255.0
@@ -141,7 +143,11 @@ def plot_plan(ax, spec: HouseSpec, nav=None) -> None:
     handles = [Patch(color=pal[CLASS_ID[c]], label=c) for c in sorted(seen, key=CLASS_ID.__getitem__)]
     if nav is not None:
         handles.append(Patch(color=(0.2, 0.8, 0.3, 0.35), label="navigable"))
-    ax.legend(handles=handles, fontsize=6, loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
+    if legend == "below":
+        ax.legend(handles=handles, fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.06), ncol=5,
+                  frameon=False, handlelength=1.2, columnspacing=1.0)  # fmt: skip
+    else:
+        ax.legend(handles=handles, fontsize=6, loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
 
 
 def render_views(spec: HouseSpec, poses: list[Pose2D], size: int = 256) -> list[np.ndarray]:
@@ -181,7 +187,7 @@ def draw_house(spec: HouseSpec, out_dir: str | Path, n_views: int = 4, size: int
     fig = plt.figure(figsize=(14, 8))
     gs = fig.add_gridspec(1, 2, width_ratios=(1.0, 1.1))
     ax = fig.add_subplot(gs[0])
-    plot_plan(ax, spec, nav)
+    plot_plan(ax, spec, nav, legend="below")  # the views stand right of the plan
     for k, p in enumerate(poses):
         ax.annotate(
             "",
