@@ -104,7 +104,13 @@ def test_doc_commands_are_found_in_fences_indented_blocks_and_continuations_not_
         ["score", "--results", "results"],
     ]
     assert argv_of("evl-bench export --results b.tar.gz > mine.csv") == ["export", "--results", "b.tar.gz"]
-    assert argv_of("evl-bench run --agent <its name>-sampled --task t") == ["run", "--agent", "X-sampled", "--task", "t"]
+    assert argv_of("evl-bench run --agent <its name>-sampled --task t") == [
+        "run",
+        "--agent",
+        "X-sampled",
+        "--task",
+        "t",
+    ]
     assert argv_of("evl-bench bundle ...   # see --help") is None
 
 
@@ -146,8 +152,14 @@ def test_the_cheap_commands_in_the_docs_run(command):
 
 
 READ_ONLY_COMMANDS = sorted(
-    {c for _, _, c in COMMANDS if (a := argv_of(c)) and "--results" in a and a[a.index("--results") + 1] == "results"
-     and (a[0] in READ_ONLY or (a[0] == "leaderboard" and "--check" in a))}  # fmt: skip
+    {
+        c
+        for _, _, c in COMMANDS
+        if (a := argv_of(c))
+        and "--results" in a
+        and a[a.index("--results") + 1] == "results"
+        and (a[0] in READ_ONLY or (a[0] == "leaderboard" and "--check" in a))
+    }  # fmt: skip
 )
 
 
@@ -184,7 +196,9 @@ def _find(pattern: str, text: str, where: str, flat: bool = True) -> re.Match[st
     """The first match of ``pattern`` in ``text`` (``flat``: with every run of white space, line breaks
     included, read as one space)."""
     m = re.search(pattern, re.sub(r"\s+", " ", text) if flat else text)
-    assert m, f"{where}: no text matches {pattern!r}; the docs changed, update the docs and this test together"
+    assert m, (
+        f"{where}: no text matches {pattern!r}; the docs changed, update the docs and this test together"
+    )
     return m
 
 
@@ -196,7 +210,9 @@ def test_results_as_data_quotes_the_committed_results(frame):
     from evl_bench.results import score_matrix
 
     text = _doc("results-as-data.md")
-    assert _int(_find(r"len\(df\) # ([\d,]+) episodes in the committed results", text, "len").group(1)) == len(frame)
+    assert _int(
+        _find(r"len\(df\) # ([\d,]+) episodes in the committed results", text, "len").group(1)
+    ) == len(frame)
     test = frame[(frame.task_id == "evl/FixedSteps-v0") & (frame.split == "test")]
     m = score_matrix(test)
     shape = _find(r"final mIoU: \((\d+), (\d+)\)", text, "score_matrix").groups()
@@ -213,7 +229,9 @@ def test_results_as_data_quotes_the_committed_results(frame):
                r"(\d+)", text, "schema 2")  # fmt: skip
     round1 = frame[frame.split == "challenge:round-1"]
     assert (_int(v2.group(1)), _int(v2.group(2)), int(v2.group(3))) == (
-        len(frame), int((frame.schema_version == 2).sum()), len(round1)
+        len(frame),
+        int((frame.schema_version == 2).sum()),
+        len(round1),
     )
     ep = round1[(round1.agent == "rl-full-51k-sampled") & (round1.episode == 3)].iloc[0]
     said = _find(r"annotating (\d+) views and collecting (\d+), and bumps\s+into walls (\d+) times in (\d+) steps"
@@ -246,12 +264,16 @@ def test_the_leaderboard_doc_quotes_the_committed_results(frame):
     from evl_bench.scoring.tables import sections, summarize
 
     text = _doc("leaderboard.md")
-    said = _find(r"Of the ([\d,]+) committed\s+records under `results/`, ([\d,]+) are schema 2", text, "schema 2")
+    said = _find(
+        r"Of the ([\d,]+) committed\s+records under `results/`, ([\d,]+) are schema 2", text, "schema 2"
+    )
     assert (_int(said.group(1)), _int(said.group(2))) == (len(frame), int((frame.schema_version == 2).sum()))
     mixed = _find(r"counts\s+each, e\.g\. `([^`]+)`", text, "mixed isolation").group(1)
     assert f"| {mixed} |" in (RESULTS / "LEADERBOARD.md").read_text()
     records, _ = load_results(RESULTS)
-    table = summarize(sections(records)[("evl/FixedSteps-v0", "challenge:round-1")], n_boot=10).set_index("Method")
+    table = summarize(sections(records)[("evl/FixedSteps-v0", "challenge:round-1")], n_boot=10).set_index(
+        "Method"
+    )
     round1 = _find(r"On the hidden houses the RL agent \((\S+) mIoU with (\S+) annotations\) ties with Bounce "
                    r"\((\S+) with (\S+)\)\s+and Rotate \((\S+) with (\S+)\); the frontier agent \((\S+), depth and "
                    r"pose\).*?the space filler with the floor plan \((\S+)\)", text, "round 1")  # fmt: skip
@@ -262,17 +284,29 @@ def test_the_leaderboard_doc_quotes_the_committed_results(frame):
         round(got.loc["rotate", "mIoU"], 3), round(got.loc["rotate", "#Annotate"], 1),
         round(got.loc["frontier", "mIoU"], 3), round(got.loc["space-filler", "mIoU"], 3),
     ]  # fmt: skip
-    assert int(_find(r"\. (\d+) episodes, [\d.]+ h of episode time", text, "round 1").group(1)) == int(table["ok"].sum())
-    houses, starts, per_agent = map(int, _find(r"(\d+) hidden\s+houses x (\d+) starts = (\d+) episodes", text, "round 1").groups())
+    assert int(_find(r"\. (\d+) episodes, [\d.]+ h of episode time", text, "round 1").group(1)) == int(
+        table["ok"].sum()
+    )
+    houses, starts, per_agent = map(
+        int, _find(r"(\d+) hidden\s+houses x (\d+) starts = (\d+) episodes", text, "round 1").groups()
+    )
     r1 = frame[frame.split == "challenge:round-1"]
-    assert (houses, houses * starts) == (r1.house_seed.nunique(), per_agent) == (r1.house_seed.nunique(), int(r1.groupby("agent").size().max()))
+    assert (
+        (houses, houses * starts)
+        == (r1.house_seed.nunique(), per_agent)
+        == (r1.house_seed.nunique(), int(r1.groupby("agent").size().max()))
+    )
 
 
 def test_the_leaderboard_doc_describes_the_committed_figures():
     from PIL import Image
 
     text = _doc("leaderboard.md")
-    said = _find(r"The PNGs \((\d+)-(\d+) px wide, 100 dpi, 256-colour palette, no metadata; (\d+)-(\d+) KB", text, "PNGs")
+    said = _find(
+        r"The PNGs \((\d+)-(\d+) px wide, 100 dpi, 256-colour palette, no metadata; (\d+)-(\d+) KB",
+        text,
+        "PNGs",
+    )
     w0, w1, k0, k1 = map(int, said.groups())
     pngs = sorted((RESULTS / "curves").glob("*.png"))
     assert len(pngs) == 10
@@ -301,4 +335,6 @@ def test_the_report_doc_quotes_the_committed_results(frame):
                   text, "first build")  # fmt: skip
     pages = 1 + splits + agents + len(frame) + len(houses)
     assert [_int(x) for x in build.groups()] == [scored_v2, len(houses), splits, agent_splits, pages]
-    assert _int(_find(r"the episode pages\s+\(\S+ MB: ([\d,]+) pages", text, "episode pages").group(1)) == len(frame)
+    assert _int(
+        _find(r"the episode pages\s+\(\S+ MB: ([\d,]+) pages", text, "episode pages").group(1)
+    ) == len(frame)

@@ -37,6 +37,7 @@ from evl_bench.report.html import (
     curve_svg,
     esc,
     facts,
+    inline,
     link,
     name_link,
     page,
@@ -354,7 +355,7 @@ class Site:
         return page(f"{t} · {s}", body, "../", [(None, f"{t} · {s}")])
 
     def agent(self, agent: str, recs: list[dict[str, Any]]) -> str:
-        parts = [f"<h1>{esc(agent)}</h1>", f"<p>{esc(describe_agent(agent, recs))}</p>"]
+        parts = [f"<h1>{esc(agent)}</h1>", f"<p>{inline(describe_agent(agent, recs))}</p>"]
         by_section = sections(recs)
         summary = []
         for (t, s), srecs in by_section.items():

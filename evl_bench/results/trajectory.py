@@ -253,7 +253,7 @@ def draw_trajectory(record: dict[str, Any], out: str | os.PathLike, thumb: int =
     strip_h = min(1.25, 8.3 / max(len(thumbs), 1) / 1.07)  # the strip's images, 8.3 in wide
     fig = plt.figure(figsize=(9, map_h + (strip_h + 0.9 if thumbs else 0.3) + 0.9))
     rows = (map_h, strip_h) if thumbs else (map_h,)
-    gs = fig.add_gridspec(len(rows), 1, height_ratios=rows, hspace=0.3, top=1 - 0.85 / fig.get_figheight(),
+    gs = fig.add_gridspec(len(rows), 1, height_ratios=rows, hspace=0.12, top=1 - 0.85 / fig.get_figheight(),
                           bottom=0.45 / fig.get_figheight(), left=0.07, right=0.98)  # fmt: skip
     top = gs[0].subgridspec(1, 2, width_ratios=(map_w, 9 - map_w), wspace=0.08)
     side = top[1].subgridspec(3, 1, height_ratios=(1.0, 0.07, 1.6), hspace=0.35)
