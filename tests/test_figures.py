@@ -241,3 +241,69 @@ def test_leaderboard_rows_read_in_rank_order():
     assert rows == [["| 1=", "z", "0.600 [0.600, 0.600]"], ["| 1=", "x", "0.490 [0.000, 0.980]"],
                     ["| 2", "y", "0.500 [0.500, 0.500]"]]  # fmt: skip
     assert "Rows are sorted by rank, then by mean mIoU" in text
+
+
+# ---- figures that scale --------------------------------------------------------------------------
+
+LONG = [f"rl-learnt-perception-exploreref-lr3e-4-194k-eps5e-3-{k}k-sampled" for k in (2, 4, 6, 8, 10, 12)]
+
+
+def test_rl_exports_are_one_family_lighter_to_darker_by_steps_with_a_marker_per_recipe():
+    from evl_bench.scoring.palette import agent_marker
+
+    a = [f"rl-full-explore33k-eps5e-3-{k}k-sampled" for k in (37, 45, 51)]
+    b = [f"rl-full-explore33k-{k}k-sampled" for k in (5, 11, 19)]
+    colours = [agent_colour(n) for n in a + b]
+    assert len(set(colours)) == 6  # all distinct
+    lightness = [sum(int(c[i : i + 2], 16) for i in (1, 3, 5)) for c in colours]
+    assert lightness[0] > lightness[1] > lightness[2] and lightness[3] > lightness[4] > lightness[5]
+    assert len({agent_marker(n) for n in a}) == 1 and len({agent_marker(n) for n in b}) == 1
+    assert agent_marker(a[0]) != agent_marker(b[0])
+    assert agent_colour("rl-full-51k-sampled") == KNOWN_COLOURS["rl-full-51k-sampled"]  # the known ones stay
+    assert agent_marker("rl-full-51k-sampled") is None and agent_marker("frontier") is None
+    assert agent_colour("rl-agent-sampled") in RL_SHADES  # no steps in the name: a shade by its hash
+
+
+def test_short_names_keep_the_start_and_the_end_and_only_shorten_long_names():
+    from evl_bench.scoring.palette import short_name
+
+    assert short_name("space-filler-random-perception") == "space-filler-random-perception"  # 30: whole
+    name = "rl-full-explore33k-eps5e-3-51k-sampled"
+    assert short_name(name) == "rl-full-explore…-3-51k-sampled" and len(short_name(name)) == 30
+    assert len({short_name(n) for n in LONG}) == len(LONG)  # the ends tell the exports apart
+
+
+def test_a_figure_of_twenty_long_named_agents_clips_no_legend_entry_or_label(tmp_path):
+    from PIL import Image
+
+    from evl_bench.scoring.curves import legend_columns
+
+    names = LONG + [f"agent-with-a-rather-long-name-{i:02d}-of-a-crowded-figure" for i in range(14)]
+    recs = records({n: 0.1 + 0.015 * i for i, n in enumerate(names)})
+    fig = curve_figure(recs, "step", n_boot=20)
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    fig.draw(renderer)
+    texts = [t for t in fig.legends[0].get_texts()] + [t for ax in fig.axes for t in ax.texts]
+    assert len(fig.legends[0].get_texts()) == 21 and sum(len(ax.texts) for ax in fig.axes) == 40
+    drawn = fig.get_tightbbox(renderer)  # inches: what the PNG holds
+    for t in texts:
+        box = t.get_window_extent(renderer).transformed(fig.dpi_scale_trans.inverted())
+        assert drawn.x0 <= box.x0 and box.x1 <= drawn.x1 and drawn.y0 <= box.y0 and box.y1 <= drawn.y1, (
+            t.get_text()
+        )
+    plt.close(fig)
+    # the PNG holds the whole drawing: it is as wide as the tight box (not the fixed 9.6 in)
+    data = render_curves(recs, n_boot=20)["evl__FixedSteps-v0__val__vs_steps.png"]
+    (tmp_path / "f.png").write_bytes(data)
+    with Image.open(tmp_path / "f.png") as im:
+        assert abs(im.width - round((drawn.width + 0.24) * 100)) <= 2
+    assert legend_columns(["x" * 90]) == 1 and legend_columns(["frontier"]) == 3
+
+
+def test_an_agent_name_is_never_read_as_mathtext():
+    recs = records({"$\\frac{a}{b}$": 0.3, "a$b": 0.2})
+    fig = curve_figure(recs, "step", n_boot=20)
+    FigureCanvasAgg(fig).draw()  # a name parsed as mathtext would raise or render as math
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "\\$\\frac{a}{b}\\$" in labels and "a\\$b" in labels
+    plt.close(fig)

@@ -103,3 +103,69 @@ def test_export_writes_csv_that_reads_back(tmp_path, capsys):
     assert main(["export", "--results", str(tmp_path / "nope")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and err.count("\n") == 1 and "no such results folder" in err
+
+
+# ---- isolation in the users' words ----------------------------------------------------------------
+
+
+def test_isolation_is_shown_in_one_vocabulary_mapped_from_the_stored_mode():
+    from evl_bench.scoring.tables import isolation_words
+
+    sandboxed, plain, old = {"isolation": {"mode": "bwrap"}}, {"isolation": {"mode": "process"}}, {}
+    assert isolation_words([sandboxed]) == "sandbox" and isolation_words([plain, old]) == "no sandbox"
+    # a row whose records ran both ways (episodes re-run in the sandbox) counts each
+    assert isolation_words([old] * 71 + [sandboxed]) == "no sandbox (71), sandbox (1)"
+    assert isolation_words([{"isolation": {"mode": "vm"}}]) == "vm"  # a mode this version does not know
+
+
+def test_the_committed_leaderboard_and_frame_use_the_same_words():
+    board = (Path(__file__).parents[1] / "results" / "LEADERBOARD.md").read_text()
+    assert "bwrap" not in board and "| process |" not in board
+    assert (
+        "| no sandbox (71), sandbox (1) |" in board and "| sandbox |" in board and "| no sandbox |" in board
+    )
+
+
+# ---- trajectory maps: the zoom and the numbers' places --------------------------------------------
+
+
+def test_the_map_zooms_to_the_episode_within_the_house():
+    from evl_bench.results.trajectory import zoom_box
+
+    house = (-0.3, -0.3, 15.3, 10.3)
+    # a path in the upper right corner: its box with the margin, not the house
+    assert zoom_box([(12.0, 8.0), (13.5, 9.0)], house, margin=1.0, min_span=3.0) == (11.0, 7.0, 14.5, 10.0)
+    # a point: grown to the minimum span about it; near the edge: shifted inside the house
+    assert zoom_box([(5.0, 5.0)], house, margin=0.5, min_span=3.0) == (3.5, 3.5, 6.5, 6.5)
+    assert zoom_box([(15.0, 0.0)], house, margin=0.5, min_span=3.0) == pytest.approx((12.3, -0.3, 15.3, 2.7))
+    # a path over the whole house: the house, never more
+    assert zoom_box([(0.0, 0.0), (15.0, 10.0)], house, margin=1.0, min_span=3.0) == pytest.approx(house)
+
+
+def test_annotation_numbers_neither_overlap_nor_leave_the_map():
+    from evl_bench.results.trajectory import _overlaps, place_labels
+
+    offsets = ((5.0, 5.0), (-5.0, 5.0), (5.0, -5.0), (-5.0, -5.0), (12.0, 0.0), (-12.0, 0.0))
+    size = (6.0, 6.0)
+    # two markers on one spot: the second number takes the next free place
+    assert place_labels([(50.0, 50.0), (50.0, 50.0)], [size, size], (0, 0, 100, 100), offsets) == [
+        (5.0, 5.0), (-5.0, 5.0)
+    ]  # fmt: skip
+    # at the top right corner: the numbers go down and left, inside the map
+    assert place_labels([(98.0, 98.0)], [size], (0, 0, 100, 100), offsets) == [(-5.0, -5.0)]
+    # a marker to keep clear is never covered
+    assert place_labels([(50.0, 50.0)], [size], (0, 0, 100, 100), offsets, [(52.0, 52.0, 60.0, 60.0)]) == [
+        (-5.0, 5.0)
+    ]  # fmt: skip
+    # crowded: every number still inside, and none on another where there is room
+    anchors = [(50.0 + i, 50.0) for i in range(6)]
+    placed = place_labels(anchors, [size] * 6, (0, 0, 100, 100), offsets)
+    boxes = [
+        (a + dx - 3, b + dy - 3, a + dx + 3, b + dy + 3)
+        for (a, b), (dx, dy) in zip(anchors, placed, strict=True)
+    ]
+    assert all(0 <= x0 and 0 <= y0 and x1 <= 100 and y1 <= 100 for x0, y0, x1, y1 in boxes)
+    assert sum(_overlaps(p, q) for i, p in enumerate(boxes) for q in boxes[i + 1 :]) <= 1
+    # no room at all: moved inside the bounds all the same
+    ((dx, dy),) = place_labels([(1.0, 1.0)], [(10.0, 10.0)], (0, 0, 8, 8), ((0.0, 0.0),))
+    assert (1 + dx - 5, 1 + dy - 5) == (0.0, 0.0)

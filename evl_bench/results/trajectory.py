@@ -266,9 +266,10 @@ def draw_trajectory(record: dict[str, Any], out: str | os.PathLike, thumb: int =
         plan_legend.remove()
     ax.set_xlim(box[0], box[2])
     ax.set_ylim(box[1], box[3])
-    for t in list(ax.texts):  # room names: those of rooms outside the map go
+    inset = 0.08 * (box[2] - box[0])  # about half a room name's width: no name cut at the edge
+    for t in list(ax.texts):  # room names: those not well inside the map go
         x, y = t.get_position()
-        if box[0] <= x <= box[2] and box[1] <= y <= box[3]:
+        if box[0] + inset <= x <= box[2] - inset and box[1] + 0.2 <= y <= box[3] - 0.2:
             t.set_clip_on(True)
         else:
             t.remove()
