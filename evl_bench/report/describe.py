@@ -59,7 +59,7 @@ def describe_agent(agent: str, records: Iterable[dict[str, Any]]) -> str:
     recs = list(records)
     kinds = sorted({agent_kind(d.get("agent_ref"), _identity(d).get("source")) for d in recs})
     text = f"{agent} is " + "; in other records ".join(kinds) + "."
-    refs = {d.get("agent_ref") for d in recs if d.get("agent_ref")}
+    refs = {str(d["agent_ref"]) for d in recs if d.get("agent_ref")}
     if refs and all(not is_file_ref(r) and ":" not in r for r in refs) and agent not in refs:
         text += (
             f" It names itself {agent} from its configuration (the RL agent: from the exported policy "

@@ -260,9 +260,10 @@ def draw_trajectory(record: dict[str, Any], out: str | os.PathLike, thumb: int =
     ax = fig.add_subplot(top[0])
     plot_plan(ax, spec)
     plan_legend = ax.get_legend()  # the classes: moved beside the map, under the context
-    class_handles = list(plan_legend.legend_handles) if plan_legend is not None else []
-    class_labels = [t.get_text() for t in plan_legend.get_texts()] if plan_legend is not None else []
+    classes = []
     if plan_legend is not None:
+        pairs = zip(plan_legend.legend_handles, plan_legend.get_texts(), strict=True)
+        classes = [(h, t.get_text()) for h, t in pairs if h is not None]
         plan_legend.remove()
     ax.set_xlim(box[0], box[2])
     ax.set_ylim(box[1], box[3])
@@ -275,8 +276,9 @@ def draw_trajectory(record: dict[str, Any], out: str | os.PathLike, thumb: int =
             t.remove()
     ctx = fig.add_subplot(side[0])
     plot_plan(ctx, spec)
-    if ctx.get_legend() is not None:
-        ctx.get_legend().remove()
+    ctx_legend = ctx.get_legend()
+    if ctx_legend is not None:
+        ctx_legend.remove()
     for t in list(ctx.texts):  # too small to read there
         t.remove()
     ctx.plot(xy[:, 0], xy[:, 1], color="k", lw=0.8, zorder=6)
@@ -294,7 +296,7 @@ def draw_trajectory(record: dict[str, Any], out: str | os.PathLike, thumb: int =
     cax.tick_params(labelsize=6)
     leg_ax = fig.add_subplot(side[2])
     leg_ax.set_axis_off()
-    leg_ax.legend(class_handles, class_labels, fontsize=6, loc="upper left", ncol=2, frameon=False,
+    leg_ax.legend([h for h, _ in classes], [t for _, t in classes], fontsize=6, loc="upper left", ncol=2, frameon=False,
                   handlelength=1.2, columnspacing=0.8, borderaxespad=0.0)  # fmt: skip
     ax.scatter(
         [p.x for p in refs], [p.y for p in refs], marker="^", s=14, c="0.3", zorder=6, label="reference views"
