@@ -154,8 +154,10 @@ def test_the_index_shows_the_leaderboard_of_the_records_and_sorts_it(browser, si
 
 
 def _first_screen(browser: Any, shots: Path, name: str) -> Path:
-    """A screenshot of what a 1300 x 1000 window shows first."""
+    """A screenshot of what a 1300 x 1000 viewport shows first."""
     browser.set_window_size(1300, FOLD)
+    chrome = browser.execute_script("return window.outerHeight - window.innerHeight")
+    browser.set_window_size(1300, FOLD + chrome)
     browser.execute_script("window.scrollTo(0, 0)")
     path = shots / f"{name}-first-screen.png"
     assert browser.save_screenshot(str(path))
@@ -173,6 +175,19 @@ def _leads_with_numbers(browser: Any) -> None:
         "return Array.from(document.querySelectorAll('.summaries tr')).map(r => r.getBoundingClientRect().height)"
     )
     assert heights and max(heights) < 1.6 * min(heights), "a row of the index's tables wraps"
+    boxes = browser.execute_script(
+        "return Array.from(document.querySelectorAll('.summaries > div')).map(e => e.getBoundingClientRect().toJSON())"
+    )
+    for i, p in enumerate(boxes):  # the tables stand side by side or below each other, never on each other
+        for q in boxes[i + 1 :]:
+            apart = (
+                p["right"] <= q["left"]
+                or q["right"] <= p["left"]
+                or p["bottom"] <= q["top"]
+                or q["bottom"] <= p["top"]
+            )
+            assert apart, (p, q)
+    assert browser.execute_script("return document.documentElement.scrollWidth <= window.innerWidth")
     lead = browser.find_element("css selector", "p.lead").text
     assert len(lead.split()) < 50, "the index opens with a long paragraph"
 

@@ -44,10 +44,10 @@ img { max-width: 100%; height: auto; border: 1px solid #eaeef2; }
 .figs img { width: calc(50% - 6px); min-width: 420px; }
 .note { color: #57606a; border-left: 3px solid #d0d7de; padding-left: 8px; }
 .chips a { display: inline-block; margin: 0 6px 4px 0; }
-.summaries { display: grid; grid-template-columns: repeat(auto-fill, minmax(360px, 1fr)); gap: 4px 20px; }
+.summaries { display: flex; flex-wrap: wrap; align-items: flex-start; gap: 4px 22px; }
 .summaries h3 { margin: 8px 0 2px; font-size: 14px; }
-table.summary { font-size: 12.5px; margin: 2px 0 6px; }
-table.summary td { padding: 1px 6px; white-space: nowrap; }
+table.summary { font-size: 12px; margin: 2px 0 6px; }
+table.summary th, table.summary td { padding: 1px 5px; white-space: nowrap; }
 table.summary tr.group td { background: #fff; color: #57606a; font-size: 11.5px; border-left: none; border-right: none; }
 .lead { color: #57606a; margin: 2px 0 6px; }
 .command { white-space: pre-wrap; word-break: break-all; }
