@@ -16,6 +16,7 @@ from evl_bench.cli import main
 from evl_bench.report.html import _ticks, curve_svg, esc, inline, slug, table
 from evl_bench.report.site import agent_page, build_site, episode_page
 from evl_bench.results import load
+from evl_bench.scoring.palette import short_name
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = "evl/TinyFixedSteps-v0"
@@ -135,7 +136,7 @@ def test_the_committed_results_build_into_a_site_whose_links_all_resolve(tmp_pat
           if line.startswith("| ") and not line.startswith(("| Rank", "| Status", "| ---"))]  # fmt: skip
     html_rows = table_rows((out / "index.html").read_text(), after='id="leaderboard"', before='id="splits"')
     assert len(md) == len(html_rows) > 30
-    assert sorted((r[1], r[2].split()[0]) for r in md) == sorted(
+    assert sorted((short_name(r[1]), r[2].split()[0]) for r in md) == sorted(  # long names shortened
         (r[1], r[2].split("[")[0]) for r in html_rows
     )
     n_records = len(load(REPO / "results"))

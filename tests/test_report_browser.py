@@ -176,7 +176,7 @@ def _leads_with_numbers(browser: Any) -> None:
     )
     assert heights and max(heights) < 1.6 * min(heights), "a row of the index's tables wraps"
     boxes = browser.execute_script(
-        "return Array.from(document.querySelectorAll('.summaries > div')).map(e => e.getBoundingClientRect().toJSON())"
+        "return Array.from(document.querySelectorAll('.summaries table')).map(e => e.getBoundingClientRect().toJSON())"
     )
     for i, p in enumerate(boxes):  # the tables stand side by side or below each other, never on each other
         for q in boxes[i + 1 :]:
