@@ -136,7 +136,12 @@ def test_the_committed_results_build_into_a_site_whose_links_all_resolve(tmp_pat
           if line.startswith("| ") and not line.startswith(("| Rank", "| Status", "| ---"))]  # fmt: skip
     html_rows = table_rows((out / "index.html").read_text(), after='id="leaderboard"', before='id="splits"')
     assert len(md) == len(html_rows) > 30
-    assert sorted((short_name(r[1]), r[2].split()[0]) for r in md) == sorted(  # long names shortened
+
+    def shown(cell: str) -> str:  # the report shortens a long name, not what follows it
+        name = cell.removesuffix(" (verified by replay)")
+        return short_name(name) + cell[len(name) :]
+
+    assert sorted((shown(r[1]), r[2].split()[0]) for r in md) == sorted(
         (r[1], r[2].split("[")[0]) for r in html_rows
     )
     n_records = len(load(REPO / "results"))
