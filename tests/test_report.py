@@ -16,6 +16,7 @@ from evl_bench.cli import main
 from evl_bench.report.html import _ticks, curve_svg, esc, inline, slug, table
 from evl_bench.report.site import agent_page, build_site, episode_page
 from evl_bench.results import load
+from evl_bench.scoring.palette import short_name
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = "evl/TinyFixedSteps-v0"
@@ -135,8 +136,125 @@ def test_the_committed_results_build_into_a_site_whose_links_all_resolve(tmp_pat
           if line.startswith("| ") and not line.startswith(("| Rank", "| Status", "| ---"))]  # fmt: skip
     html_rows = table_rows((out / "index.html").read_text(), after='id="leaderboard"', before='id="splits"')
     assert len(md) == len(html_rows) > 30
-    assert sorted((r[1], r[2].split()[0]) for r in md) == sorted(
+
+    def shown(cell: str) -> str:  # the report shortens a long name, not what follows it
+        name = cell.removesuffix(" (verified by replay)")
+        return short_name(name) + cell[len(name) :]
+
+    assert sorted((shown(r[1]), r[2].split()[0]) for r in md) == sorted(
         (r[1], r[2].split("[")[0]) for r in html_rows
     )
     n_records = len(load(REPO / "results"))
     assert len(list((out / "episodes").glob("*.html"))) == n_records > 1000
+
+
+# ---- what the pages say about agents, without host paths ----------------------------------------
+
+
+def test_agent_references_are_shown_without_the_folders_they_were_loaded_from():
+    from evl_bench.report.describe import agent_kind, episode_ranges, shown_reference
+
+    assert (
+        shown_reference("/tmp/evl-evaluate-wfnizqfp/venv/agent/bounce.py:BounceAgent")
+        == "bounce.py:BounceAgent"
+    )
+    assert shown_reference("/tmp/evl-evaluate-4g9lbrbf/venv/agent/rl_agent.py") == "rl_agent.py"
+    assert shown_reference("C:\\Users\\me\\agent.py:A") == "agent.py:A"
+    assert (
+        shown_reference("bounce") == "bounce"
+        and shown_reference("my_pkg.agent:MyAgent") == "my_pkg.agent:MyAgent"
+    )
+    assert shown_reference(None) == "–"
+    assert agent_kind("/x/y/bounce.py:BounceAgent", "submission") == (
+        "the agent file bounce.py (class BounceAgent), from a challenge submission"
+    )
+    assert agent_kind("my_pkg.agent:MyAgent") == "the class MyAgent of the module my_pkg.agent"
+    assert agent_kind("bounce").startswith("the installed agent bounce")
+    assert episode_ranges([3, 0, 1, 2, 7, 9, 8]) == "0-3,7-9" and episode_ranges([5]) == "5"
+
+
+def test_each_agent_page_gives_the_command_that_runs_its_row_again(make_record):
+    from evl_bench.report.describe import describe_agent, reproduce_command
+
+    sub = [make_record(e, agent="bounce", agent_ref="/tmp/evl-evaluate-x/venv/agent/bounce.py:BounceAgent",
+                       agent_identity={"name": "bounce", "version": "0.1.0", "source": "submission",
+                                       "sha256": "sha256:63fc061c0e08dd945ef3"}).to_dict() for e in range(12)]  # fmt: skip
+    command, needs = reproduce_command("evl/FixedSteps-v0", "challenge:round-1", sub)
+    assert command == (
+        "evl-bench run --agent bounce.py:BounceAgent --task evl/FixedSteps-v0 --split challenge:round-1 "
+        "--episodes 0-11"
+    )
+    assert (
+        needs == "run it in the folder that holds bounce.py (its code: sha256 63fc061c0e08...)"
+        and "/tmp" not in needs
+    )
+    rl = [
+        make_record(e, agent="rl-full-51k-sampled", agent_ref="rl-agent-sampled").to_dict()
+        for e in (0, 1, 2, 5)
+    ]
+    command, needs = reproduce_command("evl/FixedSteps-v0", "val", rl)
+    assert command.endswith("--agent rl-agent-sampled --task evl/FixedSteps-v0 --split val --episodes 0-2,5")
+    assert "EVL_RL_CHECKPOINT" in needs
+    assert "names itself rl-full-51k-sampled" in describe_agent("rl-full-51k-sampled", rl)
+    hostile = [make_record(0, agent="x", agent_ref="a b;rm -rf ~").to_dict()]
+    assert (
+        reproduce_command("evl/FixedSteps-v0", "val", hostile)[0]
+        .split("--agent ")[1]
+        .startswith("'a b;rm -rf ~'")
+    )
+
+
+def test_the_report_names_its_own_command_without_absolute_paths(tmp_path):
+    from evl_bench.report.commands import report_command, shown_path
+
+    assert shown_path("results") == "results" and shown_path(str(tmp_path / "r"), cwd=tmp_path) == "r"
+    assert shown_path("/somewhere/else/results", cwd=tmp_path) == "results"
+    assert report_command(str(tmp_path / "results"), [str(tmp_path / "b.tar.gz")], cwd=tmp_path) == (
+        "evl-bench report --results results --bundle b.tar.gz"
+    )
+
+
+def test_no_page_shows_a_host_path_and_the_index_leads_with_a_table_per_split(tmp_path):
+    recs = [
+        {**d, "agent_ref": "/tmp/evl-evaluate-abc/venv/agent/bounce.py:BounceAgent"} for d in site_records()
+    ]
+    out = tmp_path / "site"
+    build_site(recs, out, render=False, n_boot=20, command="evl-bench report --results results")
+    for page in out.rglob("*.html"):
+        assert "/tmp/" not in page.read_text(), page
+    agent = (out / agent_page("bounce")).read_text()
+    assert "bounce.py:BounceAgent" in agent and "evl-bench run --agent bounce.py:BounceAgent" in agent
+    index = (out / "index.html").read_text()
+    assert "Generated by <code>evl-bench report --results results</code>" in index
+    head = index[: index.index('id="leaderboard"')]  # before the leaderboard and its prose
+    rows = table_rows(head, after='class="summaries"')
+    assert (
+        [r[0] for r in rows] == ["1=", "1=", "3"]
+        and rows[2][1] == V1_AGENT
+        and rows[0][2].startswith("0.050 [")
+    )
+    assert f'title="{esc(HOSTILE)}"' in head and "isolation" not in head.lower()
+
+
+def test_the_house_sheet_puts_the_classes_legend_under_its_plan():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from evl_bench.world.draw import plot_plan
+    from evl_bench.world.house import generate_house
+
+    spec = generate_house(2000, size="tiny")
+    fig = plt.figure(figsize=(14, 8))
+    plan, views = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)  # the sheet's layout: views to the right
+    plot_plan(plan, spec, legend="below")
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    legend = plan.get_legend().get_window_extent(renderer)
+    assert (
+        not legend.overlaps(views.get_window_extent(renderer))
+        and legend.y1 < plan.get_window_extent(renderer).y0
+    )
+    assert {t.get_text() for t in plan.get_legend().get_texts()} >= {"wall", "floor"}
+    plt.close(fig)
