@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from typing import Any
 
 # Packages that contribute subcommands through a ``commands.register(subparsers)`` function.
 COMMAND_MODULES = (
@@ -41,11 +42,22 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
                 raise
             continue  # a package without commands in this install
         if command is None or command in module.SUMMARIES:
-            module.register(sub)
+            register(module, sub)
         else:
             for cmd, summary in module.SUMMARIES.items():
                 sub.add_parser(cmd, help=summary, description=summary + ".")
     return parser
+
+
+def register(module: Any, sub: Any) -> None:
+    """Let ``module`` add its subcommands, handing it what it takes from packages downstream of it
+    (``run`` ends with the scores of what it ran: the runner does not import the scorer itself)."""
+    if module.__name__ == "evl_bench.runner.commands":
+        from evl_bench.scoring.commands import score_results_file
+
+        module.register(sub, score_file=score_results_file)
+    else:
+        module.register(sub)
 
 
 def all_commands() -> set[str]:

@@ -11,6 +11,7 @@ The attribute is a class (or any zero-argument callable) that returns an agent.
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import importlib.metadata
 import importlib.util
@@ -86,8 +87,10 @@ def load_factory(ref: AgentRef | str) -> Any:
         entries = {e.name: e for e in list_agents()}
         if ref.target not in entries:
             known = ", ".join(entries) or "none"
+            close = difflib.get_close_matches(ref.target, entries, n=1)
+            guess = f"did you mean {close[0]!r}? Or " if close else ""
             raise PluginError(
-                f"no installed agent named {ref.target!r} (installed: {known}); "
+                f"no installed agent named {ref.target!r} (installed: {known}); {guess}"
                 "give an entry-point name, package.module:ClassName or path/to/agent.py"
             )
         what = f"agent {ref.target!r} (entry point {entries[ref.target].value})"

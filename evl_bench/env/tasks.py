@@ -10,6 +10,7 @@ or world versions are never mixed.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import hashlib
 import json
 import os
@@ -211,4 +212,6 @@ def get_task(task_id: str) -> TaskSpec:
     base = task_id.rsplit("-v", 1)[0]
     versions = [t for t in tasks if t.rsplit("-v", 1)[0] == base]
     hint = f" (versions that exist: {', '.join(versions)})" if versions else ""
-    raise KeyError(f"unknown task {task_id!r}{hint}; known tasks: {', '.join(sorted(tasks))}")
+    close = difflib.get_close_matches(task_id, tasks, n=1)
+    guess = f" (did you mean {close[0]!r}?)" if close and not versions else ""
+    raise KeyError(f"unknown task {task_id!r}{hint}{guess}; known tasks: {', '.join(sorted(tasks))}")

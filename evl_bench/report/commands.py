@@ -15,6 +15,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     from evl_bench.env.tasks import registry_task_hash
     from evl_bench.report.site import ReportError, build_site
     from evl_bench.runner.records import RecordError
+    from evl_bench.scoring.commands import progress_log
     from evl_bench.scoring.leaderboard import load_results
     from evl_bench.scoring.verified import verified_rows
 
@@ -23,12 +24,14 @@ def cmd_report(args: argparse.Namespace) -> int:
         return 2
     command = shlex.join(["evl-bench", "leaderboard", "--results", args.results, *[
         x for b in args.bundle for x in ("--bundle", b)]])  # fmt: skip
+    log = progress_log(args.quiet)
     try:
+        log(f"reading and checking the result files under {args.results}")
         records, bundles = load_results(args.results, args.bundle, registry_task_hash)
+        log(f"{len(records)} records; scoring the leaderboard's tables ({args.n_boot} bootstrap resamples)")
         built = build_site(
             records, args.out, bundles=bundles, verified=verified_rows(args.results, records),
-            command=command, render=not args.no_render, n_boot=args.n_boot,
-            log=lambda msg: print(msg, file=sys.stderr, flush=True),
+            command=command, render=not args.no_render, n_boot=args.n_boot, log=log,
         )  # fmt: skip
     except (RecordError, ReportError) as e:
         print(f"error: {e}", file=sys.stderr)
@@ -53,4 +56,5 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--no-render", action="store_true",
                    help="leave out the pictures that need the render device (trajectory maps, house views)")  # fmt: skip
     p.add_argument("--n-boot", type=int, default=2000, help="bootstrap resamples (default: %(default)s)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines (they appear only on a terminal)")
     p.set_defaults(func=cmd_report)

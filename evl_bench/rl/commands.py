@@ -10,7 +10,7 @@ from collections.abc import Callable
 #: One line per subcommand (``evl-bench --help`` shows them without importing torch).
 SUMMARIES = {
     "train-rl": "train the RL agent (recurrent PPO) or one of its ablations",
-    "train-bc": "behaviour-clone a baseline's movements into a movement pretraining (route (b) of issue 40)",
+    "train-bc": "behaviour-clone a baseline's movements into a movement pretraining (a starting point for train-rl)",
     "export-rl": "write a trained run's policy alone (float16, no optimizer state) for committing",
     "rl-curves": "learning curves of a train-rl run (summary + PNG)",
     "pretrain-backbone": "pre-train the default F_t backbone on train houses (defaults reproduce the shipped file)",

@@ -7,7 +7,8 @@ status). ``python -m evl_bench.runner.commands run ...`` runs them without the f
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 EXIT_ERROR = 2
@@ -31,8 +32,14 @@ def _positive(kind: type) -> Any:
     return parse
 
 
-def register(subparsers: Any) -> None:
-    """Add the ``run``, ``evaluate`` and ``agents`` subcommands to an ``argparse`` subparsers object."""
+#: Scores a results file for the end of ``evl-bench run``: the text ``evl-bench score`` prints for it.
+#: Scoring sits downstream of the runner, so the CLI passes it in (``register(..., score_file=...)``).
+ScoreFile = Callable[[Path], str]
+
+
+def register(subparsers: Any, score_file: ScoreFile | None = None) -> None:
+    """Add the ``run``, ``evaluate`` and ``agents`` subcommands to an ``argparse`` subparsers object;
+    with ``score_file``, ``run`` ends with the scored table of its results file and the next commands."""
     from evl_bench.agents.sandbox import DEFAULT_EPISODE_BUDGET_S
     from evl_bench.runner.backends import BACKENDS
     from evl_bench.runner.episode import DEFAULT_ENV_MODULE
@@ -98,16 +105,16 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--name", help="file the records under this name instead of the agent's own")
     p.add_argument("--no-progress", action="store_true", help="no progress display")
-    p.add_argument("--ray-temp-dir", help="Ray's session folder when Ray is started here (default: Ray's)")
+    p.add_argument("--ray-temp-dir", help="Ray's temporary folder when Ray is started here (default: Ray's)")
     # Hidden: a module with make() and get_task() standing in for evl_bench.env (tests use a fake).
     p.add_argument("--env-module", default=DEFAULT_ENV_MODULE, help=argparse.SUPPRESS)
-    p.set_defaults(func=cmd_run)
+    p.set_defaults(func=lambda args: cmd_run(args, score_file))
     register_evaluate(subparsers)
     a = subparsers.add_parser("agents", help=SUMMARIES["agents"], description=SUMMARIES["agents"] + ".")
     a.set_defaults(func=cmd_agents)
 
 
-def cmd_run(args: argparse.Namespace) -> int:
+def cmd_run(args: argparse.Namespace, score_file: ScoreFile | None = None) -> int:
     from rich.console import Console
     from rich.markup import escape
 
@@ -137,7 +144,41 @@ def cmd_run(args: argparse.Namespace) -> int:
     )
     for line in summary.errors:  # an agent's error text is not markup
         console.print(f"  [red]failed[/red] {escape(line)}", highlight=False)
+    if score_file is not None and summary.path.is_file():
+        print_scores(summary.path, score_file, console)
+        print("\n".join(next_commands(args, summary.agent)), flush=True)
     return 1 if summary.n_error else 0
+
+
+def print_scores(path: Path, score_file: ScoreFile, console: Any) -> None:
+    """The scored table of a results file on stdout, or one line on ``console`` saying why there is none."""
+    from rich.markup import escape
+
+    from evl_bench.runner.records import RecordError
+
+    try:
+        text = score_file(path)
+    except (RecordError, KeyError, ValueError) as e:
+        message = str(e.args[0]) if isinstance(e, KeyError) and e.args else str(e)
+        console.print(f"no scores for {path}: {escape(message.splitlines()[0])}", highlight=False)
+        return
+    if text:
+        print(f"\n{path} (every episode in it):\n{text}\n", flush=True)
+
+
+def next_commands(args: argparse.Namespace, agent: str) -> list[str]:
+    """What to run after ``evl-bench run``: compare on this split, regenerate the leaderboard, pack a submission."""
+    import shlex
+
+    results = ["--results", args.results] if args.results != "results" else []
+    source = args.agent if args.agent.endswith(".py") or ".py:" in args.agent else "path/to/your/project"
+    lines = [
+        ("compare with the other agents here", ["evl-bench", "score", *results, "--task", args.task, "--split", args.split]),
+        ("the leaderboard of these results", ["evl-bench", "leaderboard", *results]),
+        ("pack it for a challenge round", ["evl-bench", "submit", source, "--name", agent, "--version", "1.0", "-o", f"{agent}.tar.gz"]),
+    ]  # fmt: skip
+    width = max(len(shlex.join(cmd)) for _, cmd in lines)
+    return ["next:"] + [f"  {shlex.join(cmd):<{width}}  # {what}" for what, cmd in lines]
 
 
 def register_evaluate(subparsers: Any) -> None:

@@ -13,6 +13,7 @@ import shlex
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from evl_bench.env.tasks import registry_task_hash
 from evl_bench.runner.records import RecordError
@@ -34,11 +35,29 @@ def _leaderboard_command(args: argparse.Namespace) -> str:
     return shlex.join(parts)
 
 
+def results_file_error(results: str) -> str | None:
+    """The one-line error for a ``--results`` that names a file instead of a results folder, else None."""
+    path = Path(results)
+    if not path.is_file():
+        return None
+    folder = path.parents[2] if path.suffix == ".jsonl" and len(path.parts) > 3 else path.parent
+    if folder == Path("."):
+        folder = Path("results")
+    return (
+        f"--results {results} is a file, not a results folder; give the folder that holds "
+        f"<task>/<agent>/<split>.jsonl (e.g. --results {shlex.quote(str(folder))}), "
+        f"or check this one file with `evl-bench verify {shlex.quote(results)}`"
+    )
+
+
 def cmd_leaderboard(args: argparse.Namespace, task_hash: Callable[[str], str] | None = None) -> int:
     from evl_bench.scoring.curves import write_curves
     from evl_bench.scoring.leaderboard import load_results, render_leaderboard, sync_file
     from evl_bench.scoring.verified import verified_rows
 
+    if problem := results_file_error(args.results):
+        print(f"error: {problem}", file=sys.stderr)
+        return 2
     path = Path(args.out) if args.out else Path(args.results) / "LEADERBOARD.md"
     command = _leaderboard_command(args)
     if args.curves and Path(args.curves).exists() and not Path(args.curves).is_dir():
@@ -80,8 +99,11 @@ def cmd_leaderboard(args: argparse.Namespace, task_hash: Callable[[str], str] | 
 
 def cmd_score(args: argparse.Namespace, task_hash: Callable[[str], str] | None = None) -> int:
     from evl_bench.scoring.leaderboard import load_results
-    from evl_bench.scoring.tables import format_table, keep_episodes, paired_table, sections, summarize
+    from evl_bench.scoring.tables import format_table, keep_episodes, paired_table, sections
 
+    if problem := results_file_error(args.results):
+        print(f"error: {problem}", file=sys.stderr)
+        return 2
     try:
         records, _ = load_results(args.results, args.bundle, task_hash)
         records = keep_episodes(records, args.episodes)
@@ -98,19 +120,8 @@ def cmd_score(args: argparse.Namespace, task_hash: Callable[[str], str] | None =
             )
             return 2
         for (task_id, split), recs in chosen.items():
-            df = summarize(recs, n_boot=args.n_boot, resample=args.resample)
             by_house = "; intervals resample whole houses" if args.resample == "house" else ""
-            print(
-                f"\n{task_id} {split} ({df.attrs['protocol']}; AUC@{df.attrs['auc_n']}: mean mIoU over the "
-                f"first {df.attrs['auc_n']} annotations"
-                + (
-                    f"{by_house}, {df.attrs['n_houses']} here"
-                    if by_house
-                    else "; intervals resample episodes"
-                )
-                + ")"
-            )
-            print(format_table(df).to_string(index=False))
+            print("\n" + score_section(recs, args.n_boot, args.resample))
             if args.reference and args.reference not in {r["agent"] for r in recs}:
                 print(f"\nno paired differences: {args.reference} has no results on {task_id} {split}")
             elif args.reference:
@@ -128,6 +139,38 @@ def cmd_score(args: argparse.Namespace, task_hash: Callable[[str], str] | None =
     return 0
 
 
+def score_section(records: list[dict[str, Any]], n_boot: int | None = None, resample: str | None = None) -> str:
+    """What ``evl-bench score`` prints for the records of one task and split: a line naming them, the
+    protocol and what the intervals resample, then the table (means with bootstrap intervals)."""
+    from evl_bench.scoring import stats
+    from evl_bench.scoring.tables import DEFAULT_RESAMPLE, format_table, summarize
+
+    resample = resample or DEFAULT_RESAMPLE
+    df = summarize(records, n_boot=n_boot or stats.N_BOOT, resample=resample)
+    how = (
+        f"; intervals resample whole houses, {df.attrs['n_houses']} here"
+        if resample == "house"
+        else "; intervals resample episodes"
+    )
+    head = (
+        f"{df.attrs['task_id']} {df.attrs['split']} ({df.attrs['protocol']}; AUC@{df.attrs['auc_n']}: mean "
+        f"mIoU over the first {df.attrs['auc_n']} annotations{how})"
+    )
+    return head + "\n" + format_table(df).to_string(index=False)
+
+
+def score_results_file(path: str | Path) -> str:
+    """``evl-bench score``'s section for every record of one results file (what one ``evl-bench run``
+    appends to), after the cheap checks; "" for an empty file; RecordError for a file that fails them."""
+    from evl_bench.runner.records import read_results_file
+    from evl_bench.scoring import checks
+
+    data = Path(path).read_bytes()
+    records = read_results_file(path, data=data)
+    checks.check_results_data(str(path), data)
+    return score_section(records) if records else ""
+
+
 def cmd_bundle(args: argparse.Namespace) -> int:
     from evl_bench.scoring.bundle import make_bundle
 
@@ -138,6 +181,15 @@ def cmd_bundle(args: argparse.Namespace) -> int:
         return 2
     print(f"wrote bundle {path}; submit it, it is checked with `evl-bench leaderboard --bundle {path}`")
     return 0
+
+
+def progress_log(quiet: bool = False, stream: Any = None) -> Callable[[str], None]:
+    """Where a long command's progress lines go: ``stream`` (default stderr) when it is a terminal and
+    not ``quiet``, else nowhere (piped or redirected output stays the command's result alone)."""
+    stream = sys.stderr if stream is None else stream
+    if quiet or not stream.isatty():
+        return lambda message: None
+    return lambda message: print(message, file=stream, flush=True)
 
 
 def cmd_verify(args: argparse.Namespace, task_hash: Callable[[str], str] | None = None) -> int:
@@ -158,9 +210,14 @@ def cmd_verify(args: argparse.Namespace, task_hash: Callable[[str], str] | None 
                 f"  wrote {write_verified(report.path, [d for d in report.records if d['episode'] in {r.episode for r in report.exact}])}"
             )
 
+    log = progress_log(args.quiet)
+
+    def replayed(where: str, done: int, total: int) -> None:
+        log(f"  {where}: {done} / {total} replayed")
+
     try:
         reports = verify_path(
-            args.path, args.episodes, args.limit, args.secret_file, args.workers, task_hash, show
+            args.path, args.episodes, args.limit, args.secret_file, args.workers, task_hash, show, replayed
         )
     except RecordError as e:  # a file or bundle that cannot be trusted: the verification failed
         print(f"FAILED: {e}", file=sys.stderr)
@@ -246,4 +303,5 @@ def register(
     p.add_argument("--workers", type=int, default=1, help="replay in N processes (default: %(default)s)")
     p.add_argument("--write", action="store_true",
                    help="record exact replays in verified-<split>.json next to each results file (the leaderboard's mark)")  # fmt: skip
+    p.add_argument("--quiet", action="store_true", help="no progress lines (they appear only on a terminal)")
     p.set_defaults(func=lambda a: cmd_verify(a, task_hash))

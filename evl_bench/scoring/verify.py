@@ -134,9 +134,11 @@ def verify_path(
     workers: int = 1,
     task_hash: Callable[[str], str] | None = None,
     on_file: Callable[[FileReport], None] | None = None,
+    on_replay: Callable[[str, int, int], None] | None = None,
 ) -> list[FileReport]:
     """Verify every results file under ``path`` (see the module docstring); ``on_file`` is called with
-    each file's report as soon as it is done."""
+    each file's report as soon as it is done, ``on_replay`` with (file, replays done, replays to do) after
+    each replay."""
     reports = []
     pool = ProcessPoolExecutor(workers, mp_context=get_context("spawn")) if workers > 1 else None
     try:
@@ -157,7 +159,10 @@ def verify_path(
             )
             if not report.problems and not secret_missing:
                 todo = [(d, rnd) for d in select(recs, episodes, limit)]
-                report.results = list(pool.map(_replay, todo) if pool is not None else map(_replay, todo))
+                for result in pool.map(_replay, todo) if pool is not None else map(_replay, todo):
+                    report.results.append(result)
+                    if on_replay is not None:
+                        on_replay(where, len(report.results), len(todo))
             reports.append(report)
             if on_file is not None:
                 on_file(report)
