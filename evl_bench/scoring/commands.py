@@ -139,7 +139,9 @@ def cmd_score(args: argparse.Namespace, task_hash: Callable[[str], str] | None =
     return 0
 
 
-def score_section(records: list[dict[str, Any]], n_boot: int | None = None, resample: str | None = None) -> str:
+def score_section(
+    records: list[dict[str, Any]], n_boot: int | None = None, resample: str | None = None
+) -> str:
     """What ``evl-bench score`` prints for the records of one task and split: a line naming them, the
     protocol and what the intervals resample, then the table (means with bootstrap intervals)."""
     from evl_bench.scoring import stats
