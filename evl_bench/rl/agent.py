@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from evl_bench.rl.checkpoints import META_FILE, load_policy, locate_checkpoint
+from evl_bench.rl.checkpoints import META_FILE, SHIPPED_AGENT, load_policy, locate_checkpoint
 from evl_bench.rl.features import FeatureExtractor
 from evl_bench.rl.mover import load_movement_policy
 from evl_bench.rl.policy import predict_step
@@ -67,6 +67,19 @@ class RLAgent:
         self._start = True
         self._last_env_action: int | None = None
 
+    @classmethod
+    def setting_for(cls, row: str, results_dir: Path) -> str | None:
+        """How this agent files its results under ``row`` (``evl-bench agents``): "default weights" for
+        the shipped policy's name, ``EVL_RL_CHECKPOINT=<results_dir>/rl-training/<name>`` for a
+        committed export of that name, None for a name that is not one of its own."""
+        if row.endswith(SAMPLED_SUFFIX) == cls.deterministic:
+            return None
+        name = row.removesuffix(SAMPLED_SUFFIX) if not cls.deterministic else row
+        if _export_name(SHIPPED_AGENT) == name:
+            return "default weights"
+        export = Path(results_dir) / "rl-training" / name
+        return f"EVL_RL_CHECKPOINT={export}" if _export_name(export) == name else None
+
     def reset(self, observation: dict, info: dict) -> None:
         self._state, self._start, self._last_env_action = None, True, None
         self.adapter.reset(observation, info)
@@ -91,6 +104,15 @@ class RLAgent:
         self._start = False
         self._last_env_action = self.adapter.env_action(action, observation)
         return self._last_env_action
+
+
+def _export_name(folder: Path) -> str | None:
+    """The name an exported policy files its results under (its ``rl_meta.json``), None if none."""
+    try:
+        name = json.loads((folder / META_FILE).read_text()).get("name")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return name if isinstance(name, str) else None
 
 
 class SampledRLAgent(RLAgent):

@@ -110,7 +110,14 @@ def register(subparsers: Any, score_file: ScoreFile | None = None) -> None:
     p.add_argument("--env-module", default=DEFAULT_ENV_MODULE, help=argparse.SUPPRESS)
     p.set_defaults(func=lambda args: cmd_run(args, score_file))
     register_evaluate(subparsers)
-    a = subparsers.add_parser("agents", help=SUMMARIES["agents"], description=SUMMARIES["agents"] + ".")
+    a = subparsers.add_parser(
+        "agents",
+        help=SUMMARIES["agents"],
+        description=SUMMARIES["agents"]
+        + ", then the agent and setting that reproduce each row of the results "
+        "under --results (read from its records).",
+    )
+    a.add_argument("--results", default="results", help="results folder whose rows to map (default: results)")
     a.set_defaults(func=cmd_agents)
 
 
@@ -245,9 +252,10 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 1 if s.n_error else 0
 
 
-def describe_agents() -> list[dict[str, str]]:
+def describe_agents(factories: dict[str, tuple[Any, str | None]] | None = None) -> list[dict[str, str]]:
     """One row per installed agent: name, target, distribution, privileged, deterministic, status
-    ("ok" or "broken", with the loading error under "error")."""
+    ("ok" or "broken", with the loading error under "error"). ``factories``, if given, receives each
+    loadable agent's factory and the name it files results under by default."""
     from evl_bench.agents.plugins import PluginError, list_agents, load_factory
 
     rows = []
@@ -267,6 +275,8 @@ def describe_agents() -> list[dict[str, str]]:
             row["status"] = "broken"
             row["error"] = str(e) if isinstance(e, PluginError) else f"{type(e).__name__}: {e}"
         else:
+            if factories is not None:
+                factories[entry.name] = (factory, getattr(declared, "name", None))
             priv = getattr(declared, "privileged", None)
             if isinstance(priv, (frozenset, set, tuple, list)):
                 row["privileged"] = ", ".join(sorted(priv)) or "-"
@@ -274,6 +284,56 @@ def describe_agents() -> list[dict[str, str]]:
                 row["deterministic"] = "yes" if declared.deterministic else "no"
         rows.append(row)
     return rows
+
+
+def result_rows(results_dir: str | Path) -> dict[str, list[str]]:
+    """Each agent name that files results under ``results_dir`` (a leaderboard row) -> the sorted
+    ``agent_ref`` values of its files' records (what ``--agent`` named), read from each file's first
+    record; {} where there is no such folder."""
+    import json
+
+    from evl_bench.runner.records import RecordError, find_results_files
+
+    try:
+        files = find_results_files(results_dir)
+    except RecordError:
+        return {}
+    refs: dict[str, set[str]] = {}
+    for path in files:
+        with open(path, encoding="utf-8") as f:
+            try:
+                first = json.loads(f.readline() or "null")
+            except json.JSONDecodeError:
+                continue  # not a results file; `evl-bench verify` says what is wrong with it
+        if isinstance(first, dict) and isinstance(first.get("agent"), str):
+            ref = first.get("agent_ref")
+            refs.setdefault(first["agent"], set()).add(ref if isinstance(ref, str) else "")
+    return {row: sorted(r) for row, r in sorted(refs.items())}
+
+
+def reproduce_rows(
+    results_dir: str | Path, factories: dict[str, tuple[Any, str | None]]
+) -> list[tuple[str, str, str]]:
+    """(row, agent, setting) for each row of :func:`result_rows`: the installed agent that made its
+    records and how to run it so that it files them under that name. ``setting`` is "default" when
+    the agent's own name is the row, what the agent's factory says (its optional
+    ``setting_for(row, results_dir)``, e.g. which weights), else ``--name ROW``; an agent that is
+    not installed here (a file, a challenge submission) is shown as the records name it."""
+    out = []
+    for row, refs in result_rows(results_dir).items():
+        installed = [r for r in refs if r in factories]
+        if not installed:
+            where = "a challenge submission" if any(Path(r).is_absolute() for r in refs) else ", ".join(refs)
+            out.append((row, where or "?", ""))
+            continue
+        for ref in installed:
+            factory, default = factories[ref]
+            setting_for = getattr(factory, "setting_for", None)
+            setting = setting_for(row, Path(results_dir)) if callable(setting_for) else None
+            if setting is None:
+                setting = "default" if row == default else f"--name {row}"
+            out.append((row, ref, setting))
+    return out
 
 
 def _declares(factory: Any) -> bool:
@@ -285,10 +345,12 @@ def _declares(factory: Any) -> bool:
 
 def cmd_agents(args: argparse.Namespace) -> int:
     from rich.table import Table
+    from rich.text import Text
 
     from evl_bench.runner.progress import output_console
 
-    rows = describe_agents()
+    factories: dict[str, tuple[Any, str | None]] = {}
+    rows = describe_agents(factories)
     table = Table(title="installed agents (entry-point group evl_bench.agents)")
     for col in ("name", "target", "distribution", "privileged", "deterministic", "status"):
         table.add_column(col, overflow="fold")
@@ -303,6 +365,14 @@ def cmd_agents(args: argparse.Namespace) -> int:
             console.print(f"[red]{row['name']}[/red]: {row['error']}", highlight=False)
     if not rows:
         print("no agents installed; run one from a file with --agent path/to/agent.py")
+    reproduce = reproduce_rows(args.results, factories)
+    if reproduce:
+        rows_table = Table(title=f"the rows of {args.results}: the agent and setting that reproduce each")
+        for col in ("row", "agent", "setting"):
+            rows_table.add_column(col, overflow="fold")
+        for row_name, agent, setting in reproduce:  # names from records: plain text, never markup
+            rows_table.add_row(Text(row_name), Text(agent), Text(setting))
+        console.print(rows_table)
     return 0
 
 
