@@ -16,11 +16,13 @@ round=${1:?usage: scripts/round_submissions.sh ROUND [WORKERS] [AGENT ...]}
 workers=${2:-2}
 shift $(( $# >= 2 ? 2 : 1 ))
 agents=("$@")
-[ ${#agents[@]} -gt 0 ] || agents=(rl-full-51k-sampled random rotate space-filler bounce frontier)
+python=${PYTHON:-.venv/bin/python}  # the host's interpreter (PYTHON=/path/to/venv/bin/python)
+# the RL agent's name: the shipped policy's, sampled actions (what submissions/rl_agent.py plays)
+rl=$("$python" -c 'import json; print(json.load(open("evl_bench/rl/weights/rl-agent/rl_meta.json"))["name"] + "-sampled")')
+[ ${#agents[@]} -gt 0 ] || agents=("$rl" random rotate space-filler bounce frontier)
 out=${SUBMISSIONS:-/tmp/evl-submissions}
 secret=${SECRET_FILE:-$HOME/.evl-bench/secrets/$round.secret}
 results=${RESULTS:-results}
-python=${PYTHON:-.venv/bin/python}  # the host's interpreter (PYTHON=/path/to/venv/bin/python)
 evl() { "$python" -m evl_bench.cli "$@"; }
 version=$("$python" -c 'import evl_bench; print(evl_bench.__version__)')
 mkdir -p "$out"
@@ -29,7 +31,7 @@ pack() {  # name -> archive
     local name=$1 archive="$out/$1.tar.gz"
     [ -f "$archive" ] && return 0
     case $name in
-        rl-full-51k-sampled)
+        "$rl")
             local stage="$out/stage-rl"
             rm -rf "$stage" && mkdir -p "$stage"
             cp submissions/rl_agent.py "$stage/"

@@ -1,6 +1,8 @@
-"""The round-1 submission of the RL agent: the shipped policy (``rl-full-51k``, sampled actions).
+"""The RL agent as a challenge submission: the shipped policy (``rl-full-explore33k-eps5e-3-51k``, the
+RL export ranked highest on the FixedSteps-v0 leaderboard), with sampled actions; its records are filed
+as ``<policy name>-sampled``.
 
-``scripts/round1.sh`` packs this file with the policy's files (``policy.zip``, ``rl_meta.json``,
+``scripts/round_submissions.sh`` packs this file with the policy's files (``policy.zip``, ``rl_meta.json``,
 ``backbone.pt``, copied next to it from ``evl_bench/rl/weights/rl-agent``), so that the submission's
 sha256 covers the weights it plays with; the policy's code is evl-bench's own (``evl_bench.rl``).
 """

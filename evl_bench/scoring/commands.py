@@ -22,7 +22,7 @@ from evl_bench.runner.records import RecordError
 SUMMARIES = {
     "leaderboard": "write results/LEADERBOARD.md from the result files (or --check it)",
     "score": "print the result tables of a task and split, with bootstrap intervals",
-    "bundle": "package one agent's results for submission",
+    "bundle": "package one agent's self-reported results (for leaderboard --bundle; a challenge round takes `submit`)",
     "verify": "check records and replay the v2 ones exactly (a results folder, file or bundle)",
 }
 
@@ -181,7 +181,10 @@ def cmd_bundle(args: argparse.Namespace) -> int:
     except RecordError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    print(f"wrote bundle {path}; submit it, it is checked with `evl-bench leaderboard --bundle {path}`")
+    print(
+        f"wrote bundle {path}: self-reported results, checked and shown with `evl-bench leaderboard "
+        f"--bundle {path}` (not a challenge submission: a round runs an agent packed by `evl-bench submit`)"
+    )
     return 0
 
 
@@ -285,7 +288,11 @@ def register(
     )
     p.set_defaults(func=lambda a: cmd_score(a, task_hash))
 
-    p = subparsers.add_parser("bundle", help=SUMMARIES["bundle"], description=SUMMARIES["bundle"] + ".")
+    p = subparsers.add_parser("bundle", help=SUMMARIES["bundle"], description=(
+        "Package one agent's result files, with the task specs, the package versions "
+        "and a hash, as a self-reported bundle that `evl-bench leaderboard --bundle` verifies and shows as "
+        "self-reported rows. It is not a submission to a challenge round: a round's host runs your agent "
+        "itself, packed with `evl-bench submit` (docs/submitting.md)."))  # fmt: skip
     p.add_argument("--results", default="results", help="results directory (default: results)")
     p.add_argument("--agent", required=True, help="the agent name the results were recorded under")
     p.add_argument("--out", required=True, help="bundle path: a new directory or a .tar.gz file")
