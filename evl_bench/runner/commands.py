@@ -184,7 +184,7 @@ def next_commands(args: argparse.Namespace, agent: str) -> list[str]:
         ("the leaderboard of these results", ["evl-bench", "leaderboard", *results]),
         ("pack it for a challenge round", ["evl-bench", "submit", source, "--name", agent, "--version", "1.0", "-o", f"{agent}.tar.gz"]),
     ]  # fmt: skip
-    width = max(len(shlex.join(cmd)) for _, cmd in lines)
+    width = min(max(len(shlex.join(cmd)) for _, cmd in lines), 80)
     return ["next:"] + [f"  {shlex.join(cmd):<{width}}  # {what}" for what, cmd in lines]
 
 
