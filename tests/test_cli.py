@@ -237,6 +237,11 @@ def test_agents_maps_each_results_row_to_the_agent_and_setting_that_reproduce_it
     _records_file(root, "evl__FixedSteps-v0", "rl-old-1k-sampled", "rl-agent-sampled")
     _records_file(root, "evl__FixedBudget-v0", "rl-old-1k-sampled", "rl-agent-sampled")  # one row, two tasks
     _records_file(root, "evl__FixedSteps-v0", "mine", "/tmp/evl-evaluate-x/venv/agent/mine.py")
+    _records_file(root, "evl__FixedSteps-v0", "odd", "\x1b]0;pwned\x07mine.py")  # never shown as written
+    _records_file(root, "evl__FixedSteps-v0", "x", "bounce")
+    (root / "evl__FixedSteps-v0" / "x" / "val.jsonl").write_text(
+        json.dumps({"agent": "\x1b[2J", "agent_ref": "bounce"})
+    )
     factories = {
         "bounce": (object, "bounce"),
         "rl-agent": (RLAgent, None),
@@ -246,6 +251,7 @@ def test_agents_maps_each_results_row_to_the_agent_and_setting_that_reproduce_it
         ("bounce", "bounce", "default"),
         ("bounce-fast", "bounce", "--name bounce-fast"),
         ("mine", "a challenge submission", ""),
+        ("odd", "?", ""),
         (f"{shipped}-sampled", "rl-agent-sampled", "default weights"),
         ("rl-old-1k-sampled", "rl-agent-sampled", f"EVL_RL_CHECKPOINT={export}"),
     ]

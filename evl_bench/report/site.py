@@ -479,6 +479,7 @@ def build_site(
         for srecs in sections(recs).values():
             for d in srecs:
                 pages[episode_page(*_ek(d))] = site.episode(d, srecs)
+        log(f"  {len(pages)} pages so far ({agent}: {len(recs)} episodes)")
     pages["index.html"] = site.index()
     for rel, text in pages.items():
         path = out / rel

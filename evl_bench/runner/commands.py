@@ -289,9 +289,11 @@ def describe_agents(factories: dict[str, tuple[Any, str | None]] | None = None) 
 def result_rows(results_dir: str | Path) -> dict[str, list[str]]:
     """Each agent name that files results under ``results_dir`` (a leaderboard row) -> the sorted
     ``agent_ref`` values of its files' records (what ``--agent`` named), read from each file's first
-    record; {} where there is no such folder."""
+    record; {} where there is no such folder. Names that cannot be a results folder are left out, and
+    a reference that is not printable text reads "?" (records are data anyone can write)."""
     import json
 
+    from evl_bench.agents.base import valid_name
     from evl_bench.runner.records import RecordError, find_results_files
 
     try:
@@ -305,9 +307,10 @@ def result_rows(results_dir: str | Path) -> dict[str, list[str]]:
                 first = json.loads(f.readline() or "null")
             except json.JSONDecodeError:
                 continue  # not a results file; `evl-bench verify` says what is wrong with it
-        if isinstance(first, dict) and isinstance(first.get("agent"), str):
+        if isinstance(first, dict) and valid_name(first.get("agent")):
             ref = first.get("agent_ref")
-            refs.setdefault(first["agent"], set()).add(ref if isinstance(ref, str) else "")
+            ok = isinstance(ref, str) and ref.isprintable() and len(ref) <= 300
+            refs.setdefault(first["agent"], set()).add(ref if ok else "?")
     return {row: sorted(r) for row, r in sorted(refs.items())}
 
 
