@@ -309,8 +309,8 @@ def result_rows(results_dir: str | Path) -> dict[str, list[str]]:
                 continue  # not a results file; `evl-bench verify` says what is wrong with it
         if isinstance(first, dict) and valid_name(first.get("agent")):
             ref = first.get("agent_ref")
-            ok = isinstance(ref, str) and ref.isprintable() and len(ref) <= 300
-            refs.setdefault(first["agent"], set()).add(ref if ok else "?")
+            shown = ref if isinstance(ref, str) and ref.isprintable() and len(ref) <= 300 else "?"
+            refs.setdefault(first["agent"], set()).add(shown)
     return {row: sorted(r) for row, r in sorted(refs.items())}
 
 

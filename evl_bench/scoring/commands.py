@@ -217,12 +217,12 @@ def cmd_verify(args: argparse.Namespace, task_hash: Callable[[str], str] | None 
 
     log = progress_log(args.quiet)
 
-    def replayed(where: str, done: int, total: int) -> None:
+    def progress(where: str, done: int, total: int) -> None:
         log(f"  {where}: {done} / {total} replayed")
 
     try:
         reports = verify_path(
-            args.path, args.episodes, args.limit, args.secret_file, args.workers, task_hash, show, replayed
+            args.path, args.episodes, args.limit, args.secret_file, args.workers, task_hash, show, progress
         )
     except RecordError as e:  # a file or bundle that cannot be trusted: the verification failed
         print(f"FAILED: {e}", file=sys.stderr)
