@@ -258,3 +258,20 @@ def test_agents_maps_each_results_row_to_the_agent_and_setting_that_reproduce_it
     assert reproduce_rows(tmp_path / "nothing", factories) == []
     assert RLAgent.setting_for(f"{shipped}-sampled", root) is None  # a sampled row is not the argmax agent's
     assert RLAgent.setting_for(shipped, root) == "default weights"
+
+
+def test_run_without_scores_says_why_in_one_printable_line(tmp_path):
+    """A results file that cannot be scored (here: an earlier line of another, hostile agent name)
+    leaves the run's status alone and prints one line, its control characters shown escaped."""
+    from rich.console import Console
+
+    from evl_bench.runner.commands import print_scores
+    from evl_bench.runner.records import RecordError
+
+    def score_file(path: Path) -> str:
+        raise RecordError(f"{path}: line 2: agent '\x1b[2Jevil' differs from 'good'\nsecond line")
+
+    out = io.StringIO()
+    print_scores(tmp_path / "val.jsonl", score_file, Console(file=out, width=200))
+    assert out.getvalue().count("\n") == 1 and "\x1b" not in out.getvalue()
+    assert out.getvalue().startswith("no scores: ") and "\\x1b[2Jevil" in out.getvalue()

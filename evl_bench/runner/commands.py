@@ -167,7 +167,10 @@ def print_scores(path: Path, score_file: ScoreFile, console: Any) -> None:
         text = score_file(path)
     except (RecordError, KeyError, ValueError) as e:
         message = str(e.args[0]) if isinstance(e, KeyError) and e.args else str(e)
-        console.print(f"no scores for {path}: {escape(message.splitlines()[0])}", highlight=False)
+        line = "".join(c if c.isprintable() else repr(c)[1:-1] for c in message.splitlines()[0])
+        console.print(
+            f"no scores: {escape(line)}", highlight=False, soft_wrap=True
+        )  # records are anyone's data
         return
     if text:
         print(f"\n{path} (every episode in it):\n{text}\n", flush=True)
