@@ -7,7 +7,8 @@ status). ``python -m evl_bench.runner.commands run ...`` runs them without the f
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 EXIT_ERROR = 2
@@ -31,8 +32,14 @@ def _positive(kind: type) -> Any:
     return parse
 
 
-def register(subparsers: Any) -> None:
-    """Add the ``run``, ``evaluate`` and ``agents`` subcommands to an ``argparse`` subparsers object."""
+#: Scores a results file for the end of ``evl-bench run``: the text ``evl-bench score`` prints for it.
+#: Scoring sits downstream of the runner, so the CLI passes it in (``register(..., score_file=...)``).
+ScoreFile = Callable[[Path], str]
+
+
+def register(subparsers: Any, score_file: ScoreFile | None = None) -> None:
+    """Add the ``run``, ``evaluate`` and ``agents`` subcommands to an ``argparse`` subparsers object;
+    with ``score_file``, ``run`` ends with the scored table of its results file and the next commands."""
     from evl_bench.agents.sandbox import DEFAULT_EPISODE_BUDGET_S
     from evl_bench.runner.backends import BACKENDS
     from evl_bench.runner.episode import DEFAULT_ENV_MODULE
@@ -104,12 +111,19 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--name", help="file the records under this name instead of the agent's own")
     p.add_argument("--no-progress", action="store_true", help="no progress display")
-    p.add_argument("--ray-temp-dir", help="Ray's session folder when Ray is started here (default: Ray's)")
+    p.add_argument("--ray-temp-dir", help="Ray's temporary folder when Ray is started here (default: Ray's)")
     # Hidden: a module with make() and get_task() standing in for evl_bench.env (tests use a fake).
     p.add_argument("--env-module", default=DEFAULT_ENV_MODULE, help=argparse.SUPPRESS)
-    p.set_defaults(func=cmd_run)
+    p.set_defaults(func=lambda args: cmd_run(args, score_file))
     register_evaluate(subparsers)
-    a = subparsers.add_parser("agents", help=SUMMARIES["agents"], description=SUMMARIES["agents"] + ".")
+    a = subparsers.add_parser(
+        "agents",
+        help=SUMMARIES["agents"],
+        description=SUMMARIES["agents"]
+        + ", then the agent and setting that reproduce each row of the results "
+        "under --results (read from its records).",
+    )
+    a.add_argument("--results", default="results", help="results folder whose rows to map (default: results)")
     a.set_defaults(func=cmd_agents)
 
 
@@ -125,7 +139,7 @@ def _add_rerun(p: argparse.ArgumentParser) -> None:
     )
 
 
-def cmd_run(args: argparse.Namespace) -> int:
+def cmd_run(args: argparse.Namespace, score_file: ScoreFile | None = None) -> int:
     from rich.console import Console
     from rich.markup import escape
 
@@ -159,7 +173,44 @@ def cmd_run(args: argparse.Namespace) -> int:
     )
     for line in summary.errors:  # an agent's error text is not markup
         console.print(f"  [red]failed[/red] {escape(line)}", highlight=False)
+    if score_file is not None and summary.path.is_file():
+        print_scores(summary.path, score_file, console)
+        print("\n".join(next_commands(args, summary.agent)), flush=True)
     return 1 if summary.n_error else 0
+
+
+def print_scores(path: Path, score_file: ScoreFile, console: Any) -> None:
+    """The scored table of a results file on stdout, or one line on ``console`` saying why there is none."""
+    from rich.markup import escape
+
+    from evl_bench.runner.records import RecordError
+
+    try:
+        text = score_file(path)
+    except (RecordError, KeyError, ValueError) as e:
+        message = str(e.args[0]) if isinstance(e, KeyError) and e.args else str(e)
+        line = "".join(c if c.isprintable() else repr(c)[1:-1] for c in message.splitlines()[0])
+        console.print(
+            f"no scores: {escape(line)}", highlight=False, soft_wrap=True
+        )  # records are anyone's data
+        return
+    if text:
+        print(f"\n{path} (every episode in it):\n{text}\n", flush=True)
+
+
+def next_commands(args: argparse.Namespace, agent: str) -> list[str]:
+    """What to run after ``evl-bench run``: compare on this split, regenerate the leaderboard, pack a submission."""
+    import shlex
+
+    results = ["--results", args.results] if args.results != "results" else []
+    source = args.agent if args.agent.endswith(".py") or ".py:" in args.agent else "path/to/your/project"
+    lines = [
+        ("compare with the other agents here", ["evl-bench", "score", *results, "--task", args.task, "--split", args.split]),
+        ("the leaderboard of these results", ["evl-bench", "leaderboard", *results]),
+        ("pack it for a challenge round", ["evl-bench", "submit", source, "--name", agent, "--version", "1.0", "-o", f"{agent}.tar.gz"]),
+    ]  # fmt: skip
+    width = min(max(len(shlex.join(cmd)) for _, cmd in lines), 80)
+    return ["next:"] + [f"  {shlex.join(cmd):<{width}}  # {what}" for what, cmd in lines]
 
 
 def register_evaluate(subparsers: Any) -> None:
@@ -229,9 +280,10 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 1 if s.n_error else 0
 
 
-def describe_agents() -> list[dict[str, str]]:
+def describe_agents(factories: dict[str, tuple[Any, str | None]] | None = None) -> list[dict[str, str]]:
     """One row per installed agent: name, target, distribution, privileged, deterministic, status
-    ("ok" or "broken", with the loading error under "error")."""
+    ("ok" or "broken", with the loading error under "error"). ``factories``, if given, receives each
+    loadable agent's factory and the name it files results under by default."""
     from evl_bench.agents.plugins import PluginError, list_agents, load_factory
 
     rows = []
@@ -251,6 +303,8 @@ def describe_agents() -> list[dict[str, str]]:
             row["status"] = "broken"
             row["error"] = str(e) if isinstance(e, PluginError) else f"{type(e).__name__}: {e}"
         else:
+            if factories is not None:
+                factories[entry.name] = (factory, getattr(declared, "name", None))
             priv = getattr(declared, "privileged", None)
             if isinstance(priv, (frozenset, set, tuple, list)):
                 row["privileged"] = ", ".join(sorted(priv)) or "-"
@@ -258,6 +312,59 @@ def describe_agents() -> list[dict[str, str]]:
                 row["deterministic"] = "yes" if declared.deterministic else "no"
         rows.append(row)
     return rows
+
+
+def result_rows(results_dir: str | Path) -> dict[str, list[str]]:
+    """Each agent name that files results under ``results_dir`` (a leaderboard row) -> the sorted
+    ``agent_ref`` values of its files' records (what ``--agent`` named), read from each file's first
+    record; {} where there is no such folder. Names that cannot be a results folder are left out, and
+    a reference that is not printable text reads "?" (records are data anyone can write)."""
+    import json
+
+    from evl_bench.agents.base import valid_name
+    from evl_bench.runner.records import RecordError, find_results_files
+
+    try:
+        files = find_results_files(results_dir)
+    except RecordError:
+        return {}
+    refs: dict[str, set[str]] = {}
+    for path in files:
+        with open(path, encoding="utf-8") as f:
+            try:
+                first = json.loads(f.readline() or "null")
+            except json.JSONDecodeError:
+                continue  # not a results file; `evl-bench verify` says what is wrong with it
+        if isinstance(first, dict) and valid_name(first.get("agent")):
+            ref = first.get("agent_ref")
+            shown = ref if isinstance(ref, str) and ref.isprintable() and len(ref) <= 300 else "?"
+            refs.setdefault(first["agent"], set()).add(shown)
+    return {row: sorted(r) for row, r in sorted(refs.items())}
+
+
+def reproduce_rows(
+    results_dir: str | Path, factories: dict[str, tuple[Any, str | None]]
+) -> list[tuple[str, str, str]]:
+    """(row, agent, setting) for each row of :func:`result_rows`: the installed agent that made its
+    records and how to run it so that it files them under that name. ``setting`` is "default" when
+    the agent's own name is the row, what the agent's factory says (its optional
+    ``setting_for(row, results_dir)``, e.g. which weights), else ``--name ROW``; an agent that is
+    not installed here (a file, a challenge submission) is shown as the records name it."""
+    out = []
+    for row, refs in result_rows(results_dir).items():
+        installed = [r for r in refs if r in factories]
+        if not installed:
+            where = "a challenge submission" if any(Path(r).is_absolute() for r in refs) else ", ".join(refs)
+            out.append((row, where or "?", ""))
+            continue
+        for ref in installed:
+            factory, default = factories[ref]
+            setting_for = getattr(factory, "setting_for", None)
+            setting = setting_for(row, Path(results_dir)) if callable(setting_for) else None
+            if setting is None:
+                setting = "default" if row == default else f"--name {row}"
+            out.append((row, ref, setting))
+    return out
 
 
 def _declares(factory: Any) -> bool:
@@ -269,10 +376,12 @@ def _declares(factory: Any) -> bool:
 
 def cmd_agents(args: argparse.Namespace) -> int:
     from rich.table import Table
+    from rich.text import Text
 
     from evl_bench.runner.progress import output_console
 
-    rows = describe_agents()
+    factories: dict[str, tuple[Any, str | None]] = {}
+    rows = describe_agents(factories)
     table = Table(title="installed agents (entry-point group evl_bench.agents)")
     for col in ("name", "target", "distribution", "privileged", "deterministic", "status"):
         table.add_column(col, overflow="fold")
@@ -287,6 +396,14 @@ def cmd_agents(args: argparse.Namespace) -> int:
             console.print(f"[red]{row['name']}[/red]: {row['error']}", highlight=False)
     if not rows:
         print("no agents installed; run one from a file with --agent path/to/agent.py")
+    reproduce = reproduce_rows(args.results, factories)
+    if reproduce:
+        rows_table = Table(title=f"the rows of {args.results}: the agent and setting that reproduce each")
+        for col in ("row", "agent", "setting"):
+            rows_table.add_column(col, overflow="fold")
+        for row_name, agent, setting in reproduce:  # names from records: plain text, never markup
+            rows_table.add_row(Text(row_name), Text(agent), Text(setting))
+        console.print(rows_table)
     return 0
 
 
