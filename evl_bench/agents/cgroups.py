@@ -1,17 +1,23 @@
-"""Cgroups per agent sandbox: a process-count cap that holds for a root runner too, and a CPU cap.
+"""Cgroups per agent sandbox: a process-count cap that holds for a root runner too, a CPU cap and a
+memory cap.
 
 The kernel exempts a root runner from RLIMIT_NPROC, so without a cgroup nothing bounds the
 processes an agent starts; and OMP_NUM_THREADS does not stop an agent from computing on every core
 (or on in the background while the environment steps). ``SandboxGroup.create(processes, cpus)``
 makes ``evl-bench/<unique>`` in the ``pids`` controller (``pids.max`` = processes) and the ``cpu``
-controller (a CFS quota of ``cpus`` CPUs), each in cgroup2 where this process's cgroup can delegate
-it, else in its cgroup v1 hierarchy; ``join()`` runs in the child between fork and exec, so the
+controller (a CFS quota of ``cpus`` CPUs) and, given ``memory_bytes``, the ``memory`` controller
+(``memory.max`` / ``memory.limit_in_bytes``: every process's memory and the sandbox's tmpfs pages
+together, no swap), each in cgroup2 where this process's cgroup can delegate it, else in its cgroup
+v1 hierarchy (for memory only where this process sits in that hierarchy's root: a memory group a
+manager put it in, a container's or a job system's, is the manager's, and a group made inside it
+would keep the manager from removing it); ``join()`` runs in the child between fork and exec, so the
 agent's first instruction already runs inside the groups; ``close()`` kills whatever is left in
 them and removes them.
 
-``process_limit()`` / ``cpu_limit()`` name what caps the agent here ("cgroup2", "cgroup-v1";
-"rlimit" for the processes of a non-root runner without a writable cgroup; "none"); every record
-says them (``isolation.process_limit``, ``isolation.cpu_limit``).
+``process_limit()`` / ``cpu_limit()`` / ``memory_limit()`` name what caps the agent here ("cgroup2",
+"cgroup-v1"; "rlimit" for the processes of a non-root runner without a writable cgroup; "watcher"
+for memory without a memory cgroup: the runner's own watcher; "none"); every record says them
+(``isolation.process_limit``, ``isolation.cpu_limit``, ``isolation.memory_limit``).
 """
 
 from __future__ import annotations
@@ -66,7 +72,10 @@ def _write(path: Path, text: str) -> None:
 _CFS_PERIOD_US = 100_000
 #: A file each controller's group has (a probe that the controller is really there).
 _PROBE_FILE = {("pids", "cgroup2"): "pids.max", ("pids", "cgroup-v1"): "pids.max",
-               ("cpu", "cgroup2"): "cpu.max", ("cpu", "cgroup-v1"): "cpu.cfs_quota_us"}  # fmt: skip
+               ("cpu", "cgroup2"): "cpu.max", ("cpu", "cgroup-v1"): "cpu.cfs_quota_us",
+               ("memory", "cgroup2"): "memory.max", ("memory", "cgroup-v1"): "memory.limit_in_bytes"}  # fmt: skip
+#: Settings written only where the kernel has them (no swap accounting: no ``memory.swap.max``).
+_OPTIONAL = {"memory.swap.max", "memory.oom.group", "memory.memsw.limit_in_bytes"}
 
 
 def _candidates(controller: str) -> list[tuple[str, Path]]:
@@ -83,6 +92,8 @@ def _candidates(controller: str) -> list[tuple[str, Path]]:
             out.append(("cgroup2", _group_dir(point, root, own[""])))
     for fstype, point, root, opts in mounts:
         if fstype == "cgroup" and controller in opts and controller in own:
+            if controller == "memory" and own[controller] != root:
+                continue  # a manager's memory group (the module docstring)
             out.append(("cgroup-v1", _group_dir(point, root, own[controller])))
     return out
 
@@ -108,6 +119,7 @@ def _hierarchy(controller: str = "pids") -> tuple[str, Path] | None:
     """(version, the ``evl-bench`` folder) of the first hierarchy of ``controller`` where a group
     can be made, joined and removed here; None where there is none."""
     for version, base in _candidates(controller):
+        made = not (base / GROUP_PARENT).exists()
         try:
             parent = _prepare(version, base, controller)
             probe = parent / f"probe-{os.getpid()}"
@@ -122,6 +134,11 @@ def _hierarchy(controller: str = "pids") -> tuple[str, Path] | None:
             _sweep(parent)
             return version, parent
         except OSError:
+            if made:  # leave no folder of ours where no group can be made
+                try:
+                    (base / GROUP_PARENT).rmdir()
+                except OSError:
+                    pass
             continue
     return None
 
@@ -161,31 +178,50 @@ def cpu_limit() -> str:
     return found[0] if found is not None else "none"
 
 
-def _settings(controller: str, version: str, processes: int, cpus: int) -> dict[str, str]:
+def memory_limit() -> str:
+    """What caps the memory an agent's processes and tmpfs use together: "cgroup2", "cgroup-v1" or
+    "watcher" (no memory cgroup here: the runner's watcher sums it and stops the sandbox)."""
+    found = _hierarchy("memory")
+    return found[0] if found is not None else "watcher"
+
+
+def _settings(controller: str, version: str, processes: int, cpus: int, memory: int = 0) -> dict[str, str]:
     if controller == "pids":
         return {"pids.max": str(int(processes))}
+    if controller == "memory":
+        if version == "cgroup2":  # memory.oom.group: an OOM kill ends the whole sandbox
+            return {"memory.max": str(int(memory)), "memory.swap.max": "0", "memory.oom.group": "1"}
+        return {"memory.limit_in_bytes": str(int(memory)), "memory.memsw.limit_in_bytes": str(int(memory))}
     quota = str(int(cpus) * _CFS_PERIOD_US)
     if version == "cgroup2":
         return {"cpu.max": f"{quota} {_CFS_PERIOD_US}"}
     return {"cpu.cfs_period_us": str(_CFS_PERIOD_US), "cpu.cfs_quota_us": quota}
 
 
+def oom_kills(text: str) -> int:
+    """The OOM kills a memory group's ``memory.events`` (cgroup2) or ``memory.oom_control`` (v1) counts."""
+    counts = dict(line.split(None, 1) for line in text.splitlines() if len(line.split()) == 2)
+    return max(int(counts.get(k, "0")) for k in ("oom_kill", "oom_group_kill"))
+
+
 class SandboxGroup:
     """One agent sandbox's cgroups (see the module docstring): one folder per hierarchy."""
 
-    def __init__(self, dirs: list[Path]):
+    def __init__(self, dirs: list[Path], memory: Path | None = None):
         self.dirs = dirs
+        self.memory = memory  # the group that holds the memory cap, if any
         self._procs = [os.fsencode(d / "cgroup.procs") for d in dirs]
 
     @classmethod
-    def create(cls, processes: int, cpus: int) -> SandboxGroup | None:
-        """New groups capped at ``processes`` tasks and ``cpus`` CPUs; None where no cgroup can be
-        made here. OSError where one could be made before but not now (the benchmark's failure)."""
+    def create(cls, processes: int, cpus: int, memory_bytes: int | None = None) -> SandboxGroup | None:
+        """New groups capped at ``processes`` tasks, ``cpus`` CPUs and (given) ``memory_bytes``;
+        None where no cgroup can be made here. OSError where one could be made before but not now
+        (the benchmark's failure)."""
         name = f"{os.getpid()}-{next(_counter)}-{os.urandom(4).hex()}"
         group = cls([])
         try:
-            for controller in ("pids", "cpu"):
-                found = _hierarchy(controller)
+            for controller in ("pids", "cpu", "memory"):
+                found = _hierarchy(controller) if controller != "memory" or memory_bytes else None
                 if found is None:
                     continue
                 version, parent = found
@@ -193,12 +229,40 @@ class SandboxGroup:
                 if path not in group.dirs:
                     path.mkdir()
                     group.dirs.append(path)
-                for file, value in _settings(controller, version, processes, cpus).items():
-                    _write(path / file, value)
+                for file, value in _settings(controller, version, processes, cpus, memory_bytes or 0).items():
+                    if file not in _OPTIONAL or (path / file).exists():
+                        _write(path / file, value)
+                if controller == "memory":
+                    group.memory = path
         except OSError:
             group.close(timeout=1)
             raise
-        return cls(group.dirs) if group.dirs else None
+        return cls(group.dirs, group.memory) if group.dirs else None
+
+    def oom_killed(self) -> bool:
+        """Whether the kernel killed a process of the group at its memory cap."""
+        if self.memory is None:
+            return False
+        for file in ("memory.events", "memory.oom_control"):
+            try:
+                return oom_kills((self.memory / file).read_text()) > 0
+            except (OSError, ValueError):
+                continue
+        return False
+
+    def kill(self) -> None:
+        """SIGKILL every process in the groups (they stay; ``close`` removes them)."""
+        for d in self.dirs:
+            if (d / "cgroup.kill").exists():  # cgroup2 (Linux 5.14+): kills the group at once
+                try:
+                    _write(d / "cgroup.kill", "1")
+                except OSError:
+                    pass
+        for pid in self.pids():
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
 
     def join(self) -> None:
         """Move the calling process into the groups (in the child, between fork and exec)."""
@@ -237,16 +301,6 @@ class SandboxGroup:
                 break
             if time.monotonic() > deadline:
                 return False
-            for d in left:
-                if (d / "cgroup.kill").exists():  # cgroup2 (Linux 5.14+): kills the group at once
-                    try:
-                        _write(d / "cgroup.kill", "1")
-                    except OSError:
-                        pass
-            for pid in self.pids():
-                try:
-                    os.kill(pid, signal.SIGKILL)
-                except (ProcessLookupError, PermissionError):
-                    pass
+            self.kill()
             time.sleep(0.01)
         return True

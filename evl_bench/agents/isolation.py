@@ -22,6 +22,7 @@ import json
 import multiprocessing
 import multiprocessing.connection
 import os
+import selectors
 import signal
 import socket
 import subprocess
@@ -39,11 +40,15 @@ from evl_bench.agents.cgroups import SandboxGroup
 from evl_bench.agents.child import seed_everything
 from evl_bench.agents.plugins import AgentRef, resolve
 from evl_bench.agents.sandbox import (
+    AGENT_OOM_SCORE_ADJ,
+    RUNNER_OOM_SCORE_ADJ,
+    SANDBOX_TMPFS,
     SandboxConfig,
     SandboxUnavailable,
     agent_env,
     agent_file_binds,
     bwrap_command,
+    confined,
     python_paths,
     require_sandbox,
     rlimits,
@@ -123,34 +128,70 @@ def _extra_modules(ref: AgentRef) -> list[str]:
 
 
 class _OutputSink:
-    """Reads the agent's stdout/stderr; writes the first ``cap`` bytes to ``path`` (created on the
-    first byte), counts the rest, and keeps the last bytes for error messages."""
+    """Reads the agent's stdout/stderr from the read end ``fd`` of their pipe; writes the first
+    ``cap`` bytes to ``path`` (created on the first byte), counts the rest, and keeps the last bytes
+    for error messages. Its thread never blocks in a read (a selector with a wake-up pipe), so
+    ``close`` returns promptly even while a surviving process still holds the pipe's write end."""
 
-    def __init__(self, stream: Any, path: str | os.PathLike | None, cap: int):
-        self.stream, self.path, self.cap = stream, Path(path) if path else None, cap
+    def __init__(self, fd: int, path: str | os.PathLike | None, cap: int):
+        self.fd, self.path, self.cap = fd, Path(path) if path else None, cap
         self.written = self.dropped = 0
         self.tail = b""
         self._file: Any = None
+        self._eof = threading.Event()
+        self._wake_r, self._wake_w = os.pipe()
+        os.set_blocking(fd, False)
         self._thread = threading.Thread(target=self._pump, daemon=True, name="agent-output")
         self._thread.start()
 
     def _pump(self) -> None:
+        with selectors.DefaultSelector() as sel:
+            sel.register(self.fd, selectors.EVENT_READ)
+            sel.register(self._wake_r, selectors.EVENT_READ)
+            stop = False
+            while not stop:
+                ready = {key.fd for key, _ in sel.select()}
+                stop = self._wake_r in ready
+                if self.fd in ready or stop:
+                    if not self._drain():
+                        break
+        self._eof.set()
+
+    def _drain(self) -> bool:
+        """Take what the pipe holds now; False at its end (every writer gone)."""
         while True:
-            chunk = self.stream.read1(65536) if hasattr(self.stream, "read1") else self.stream.read(65536)
+            try:
+                chunk = os.read(self.fd, 65536)
+            except BlockingIOError:
+                return True
+            except OSError:
+                return False
             if not chunk:
-                break
-            self.tail = (self.tail + chunk)[-_TAIL_BYTES:]
-            keep = chunk[: max(0, self.cap - self.written)]
-            if keep and self.path is not None:
-                if self._file is None:
-                    self.path.parent.mkdir(parents=True, exist_ok=True)
-                    self._file = open(self.path, "ab", buffering=0)  # noqa: SIM115 - closed in close()
-                self._file.write(keep)
-            self.written += len(keep)
-            self.dropped += len(chunk) - len(keep)
+                return False
+            self._take(chunk)
+
+    def _take(self, chunk: bytes) -> None:
+        self.tail = (self.tail + chunk)[-_TAIL_BYTES:]
+        keep = chunk[: max(0, self.cap - self.written)]
+        if keep and self.path is not None:
+            if self._file is None:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                self._file = open(self.path, "ab", buffering=0)  # noqa: SIM115 - closed in close()
+            self._file.write(keep)
+        self.written += len(keep)
+        self.dropped += len(chunk) - len(keep)
+
+    def settle(self, timeout: float) -> None:
+        """Wait (at most ``timeout`` s) until the pipe has ended: every byte written is in ``tail``."""
+        self._eof.wait(timeout)
 
     def close(self) -> None:
-        self._thread.join(timeout=5)
+        """Stop reading (what the pipe holds now is taken first) and close everything."""
+        if self._thread.is_alive():
+            os.write(self._wake_w, b"x")
+            self._thread.join(timeout=2)
+        if self._thread.is_alive():
+            return  # cannot happen (the thread never blocks); it stays a daemon, nothing waits on it
         if self._file is not None:
             if self.dropped:
                 self._file.write(
@@ -159,10 +200,107 @@ class _OutputSink:
                 )
             self._file.close()
             self._file = None
-        self.stream.close()
+        for fd in (self.fd, self._wake_r, self._wake_w):
+            os.close(fd)
+        self.fd = self._wake_r = self._wake_w = -1
 
     def last_lines(self, n: int = 8) -> str:
         return "\n".join(self.tail.decode("utf-8", "replace").splitlines()[-n:])
+
+
+class _BwrapStatus:
+    """What bubblewrap reports on its ``--json-status-fd`` (read without blocking): first
+    ``{"child-pid": N, ...}`` (the sandbox's init, as a host pid), and ``{"exit-code": N}`` once the
+    sandboxed command has ended, only where bwrap got as far as running it. Only bwrap's monitor,
+    outside the sandbox, holds the write end."""
+
+    def __init__(self, fd: int):
+        self.fd = fd
+        self.seen: dict[str, Any] = {}
+        self._buf = b""
+        self._lock = threading.Lock()
+        os.set_blocking(fd, False)
+
+    def read(self) -> dict[str, Any]:
+        with self._lock:
+            while self.fd >= 0:
+                try:
+                    chunk = os.read(self.fd, 4096)
+                except BlockingIOError:
+                    break
+                if not chunk:
+                    break
+                self._buf += chunk
+            self.seen.update(parse_status(self._buf))
+            return self.seen
+
+    def close(self) -> None:
+        with self._lock:
+            if self.fd >= 0:
+                os.close(self.fd)
+                self.fd = -1
+
+
+def parse_status(data: bytes) -> dict[str, Any]:
+    """The JSON objects bwrap wrote to its status descriptor (one per line), merged; a line cut off
+    or not JSON is skipped."""
+    out: dict[str, Any] = {}
+    for line in data.split(b"\n"):
+        try:
+            obj = json.loads(line)
+        except ValueError:
+            continue
+        if isinstance(obj, dict):
+            out.update(obj)
+    return out
+
+
+def process_memory(status: str) -> int:
+    """Bytes a process holds that no other limit counts, from its ``/proc/PID/status``: resident
+    anonymous memory and resident shared memory (``RssAnon`` + ``RssShmem``; file pages are the
+    page cache's)."""
+    total = 0
+    for line in status.splitlines():
+        if line.startswith(("RssAnon:", "RssShmem:")):
+            total += int(line.split()[1]) * 1024
+    return total
+
+
+def tmpfs_used(path: str) -> int:
+    """Bytes in use on the file system at ``path`` (0 where it cannot be read)."""
+    try:
+        st = os.statvfs(path)
+    except OSError:
+        return 0
+    return (st.f_blocks - st.f_bfree) * st.f_frsize
+
+
+class _MemoryWatch:
+    """The runner's bound on a sandbox's memory where no memory cgroup holds it: every ``interval``
+    seconds it sums ``measure()`` (its processes' memory and its tmpfs use) and calls ``stop()``
+    once the sum passes ``budget`` bytes. ``peak``: the largest sum seen."""
+
+    def __init__(self, budget: int, measure: Any, stop: Any, interval: float = 0.05):
+        self.budget, self.measure, self.stop, self.interval = budget, measure, stop, interval
+        self.peak = 0
+        self.exceeded: int | None = None  # the sum that passed the budget
+        self._done = threading.Event()
+        self._thread = threading.Thread(target=self._watch, daemon=True, name="agent-memory")
+        self._thread.start()
+
+    def _watch(self) -> None:
+        while not self._done.wait(self.interval):
+            total = self.measure()
+            self.peak = max(self.peak, total)
+            if total > self.budget:
+                self.exceeded = total
+                self.stop()
+                return
+
+    def close(self) -> None:
+        self._done.set()
+        if self._thread is not threading.current_thread():
+            self._thread.join(timeout=5)
 
 
 class AgentProcess:
@@ -198,6 +336,10 @@ class AgentProcess:
         self._sock: socket.socket | None = None
         self._out: _OutputSink | None = None
         self._group: SandboxGroup | None = None
+        self._status: _BwrapStatus | None = None  # bwrap's status descriptor
+        self._init: int | None = None  # a pidfd of the sandbox's init (bwrap's PID 1)
+        self._watch: _MemoryWatch | None = None
+        self.memory_peak = 0  # the largest memory the watcher saw the sandbox use (bytes)
 
     @property
     def alive(self) -> bool:
@@ -220,19 +362,24 @@ class AgentProcess:
         argv = [python, "-B", "-s", "-c", boot, str(fd), json.dumps(asdict(ref))]
         if not sandboxed:
             return argv, env
-        return bwrap_command(argv, self.sandbox, binds, env, named=env_paths), {}
+        return bwrap_command(confined(argv), self.sandbox, binds, env, named=env_paths), {}
 
     def start(self) -> AgentInfo:
         if self.sandbox.mode == "bwrap":
             require_sandbox()  # SandboxUnavailable: the benchmark's failure, not the agent's
+        _protect_this_process()
         ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
-        fds = [theirs.fileno()]
+        out_r, out_w = os.pipe()
+        fds = [theirs.fileno(), out_w]
+        status_r = -1
         try:
             argv, env = self.command(theirs.fileno())
             if self.sandbox.mode == "bwrap":  # bwrap reads its arguments from a pipe, so that the
                 # sandbox's PID 1 shows no host paths in its command line; its seccomp program too
                 cut = argv.index("--")  # the options go through the pipe, the command stays here
-                options = argv[1:cut]
+                status_r, status_w = os.pipe()
+                fds.append(status_w)
+                options = [*argv[1:cut], "--json-status-fd", str(status_w)]
                 program = seccomp_filter()
                 if program is not None:
                     seccomp_fd = _pipe_with(program)
@@ -244,17 +391,20 @@ class AgentProcess:
                 args_fd = _pipe_with(data)
                 fds.append(args_fd)
                 argv = [argv[0], "--args", str(args_fd), *argv[cut:]]
-            limits = rlimits(self.sandbox.limits)
-            self._group = group = _sandbox_group(self.sandbox.limits.processes, self.sandbox.limits.threads)
+            lim = self.sandbox.limits
+            limits = rlimits(lim)
+            self._group = group = _sandbox_group(lim.processes, lim.threads, lim.memory_budget_bytes)
+            oom = str(AGENT_OOM_SCORE_ADJ).encode()
 
             def preexec() -> None:  # the child joins its group before it execs: no agent code outside
                 if group is not None:
                     group.join()
+                _write_oom_score_adj(oom)
                 set_limits(limits)
 
             try:
                 self._proc = subprocess.Popen(
-                    argv, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                    argv, env=env, stdin=subprocess.DEVNULL, stdout=out_w, stderr=out_w,
                     pass_fds=fds, start_new_session=True, preexec_fn=preexec,
                 )  # fmt: skip
             except subprocess.SubprocessError as e:  # preexec failed: joining the group or a limit
@@ -263,13 +413,23 @@ class AgentProcess:
             except BaseException:
                 self._close_group()
                 raise
+        except BaseException:
+            os.close(out_r)
+            if status_r >= 0:
+                os.close(status_r)
+            raise
         finally:
             theirs.close()
-            for fd in fds[1:]:  # the pipes bwrap reads its options and seccomp program from
-                os.close(fd)
+            for fd in fds[1:]:  # the output's write end, the pipes bwrap reads its options, seccomp
+                os.close(fd)  # program and writes its status to
         self._sock = ours
-        self._out = _OutputSink(self._proc.stdout, self.log_path, self.sandbox.limits.log_bytes)
+        self._out = _OutputSink(out_r, self.log_path, self.sandbox.limits.log_bytes)
+        if status_r >= 0:
+            self._status = _BwrapStatus(status_r)
+        if group is None or group.memory is None:
+            self._watch = _MemoryWatch(self.sandbox.limits.memory_budget_bytes, self._memory_used, self._stop)
         msg = self._request(None, self.start_timeout, "loading the agent", budgeted=False)
+        self._pin_init()
         if msg["op"] == "error":
             self.kill()
             raise AgentError(_clean(msg["message"]))
@@ -322,21 +482,121 @@ class AgentProcess:
         self.kill()
 
     def kill(self) -> None:
-        """End the agent's process group (with bwrap: its whole PID namespace) and wait for it."""
-        if self._proc is None:
+        """End everything of the agent's and wait for its process: with bwrap, the sandbox's init by
+        its host pid (the kernel then ends its whole PID namespace), whatever it did to the init's
+        parent-death signal; the process group the runner started; what is left in its cgroups."""
+        proc = self._proc
+        if proc is None:
             return
-        proc, self._proc = self._proc, None
+        if self._watch is not None:
+            self._watch.close()
+            self.memory_peak = max(self.memory_peak, self._watch.peak)
+            self._watch = None
+        self._stop()
+        self._proc = None
         try:
-            os.killpg(proc.pid, signal.SIGKILL)  # the session bwrap / the child started
-        except (ProcessLookupError, PermissionError):
-            pass
-        proc.wait()
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:  # cannot happen: it was sent SIGKILL, and it is our child
+            proc.kill()
+            proc.wait()
         self._close_group()
+        if self._init is not None:
+            os.close(self._init)
+            self._init = None
+        if self._status is not None:
+            self._status.close()
+            self._status = None
         if self._sock is not None:
             self._sock.close()
             self._sock = None
         if self._out is not None:
             self._out.close()
+
+    def _stop(self) -> None:
+        """SIGKILL the sandbox's init, the agent's process (group) and its cgroups (any thread)."""
+        proc = self._proc
+        if self._init is not None:
+            try:
+                signal.pidfd_send_signal(self._init, signal.SIGKILL)
+            except OSError:
+                pass
+        else:
+            pid = self._init_pid()
+            if pid is not None:
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                except OSError:
+                    pass
+        if proc is not None:
+            for kill in (os.killpg, os.kill):  # its group, and itself should it have left the group
+                try:
+                    kill(proc.pid, signal.SIGKILL)
+                except OSError:
+                    pass
+        if self._group is not None:
+            self._group.kill()
+
+    def _init_pid(self) -> int | None:
+        """The host pid of the sandbox's init, while it is bwrap's child (never a reused pid)."""
+        if self._status is None or self._proc is None:
+            return None
+        pid = self._status.read().get("child-pid")
+        if not isinstance(pid, int) or isinstance(pid, bool) or pid <= 1:
+            return None
+        try:
+            fields = dict(
+                line.split(":", 1)
+                for line in Path(f"/proc/{pid}/status").read_text().splitlines()
+                if ":" in line
+            )
+        except OSError:
+            return None
+        return pid if fields.get("PPid", "").strip() == str(self._proc.pid) else None
+
+    def _pin_init(self) -> None:
+        """Hold a pidfd of the sandbox's init: killing it later can reach no other process."""
+        pid = self._init_pid()
+        if pid is None or self._init is not None:
+            return
+        try:
+            fd = os.pidfd_open(pid)
+        except OSError:
+            return
+        if self._init_pid() == pid:  # still bwrap's child after the pidfd was opened
+            self._init = fd
+        else:
+            os.close(fd)
+
+    def _memory_used(self) -> int:
+        """What the sandbox holds now: its processes' memory (``process_memory``) and its tmpfs."""
+        total, procs = 0, self._member_dirs()
+        for d in procs:
+            try:
+                with open(f"{d}/status") as f:
+                    total += process_memory(f.read())
+            except (OSError, ValueError):
+                pass
+        init = self._init_pid() if self.sandbox.mode == "bwrap" else None
+        if init is not None:
+            total += sum(tmpfs_used(f"/proc/{init}/root{m}") for m in SANDBOX_TMPFS)
+        return total
+
+    def _member_dirs(self) -> list[str]:
+        """The ``/proc`` folders of the sandbox's processes: those its init's own ``/proc`` shows
+        (its PID namespace), else those in its cgroups, else those of the agent's session."""
+        if self.sandbox.mode == "bwrap":
+            init = self._init_pid()
+            if init is None:
+                return []
+            root = f"/proc/{init}/root/proc"
+            try:
+                return [f"{root}/{n}" for n in os.listdir(root) if n.isdigit()]
+            except OSError:
+                return []
+        if self._group is not None:
+            return [f"/proc/{p}" for p in self._group.pids()]
+        proc = self._proc
+        return [] if proc is None else [f"/proc/{p}" for p in _session_pids(proc.pid)]
 
     def _close_group(self) -> None:
         """Kill what is left in the agent's cgroups (nothing, normally: its PID namespace is gone;
@@ -402,12 +662,23 @@ class AgentProcess:
                 code = proc.wait(timeout=5)
             except subprocess.TimeoutExpired:
                 code = None
+            if self._out is not None:
+                self._out.settle(1.0)
             tail = _clean(self.output_tail())
+            # bwrap's own failure: it ended and never reported the command's exit (it got no
+            # further than making the sandbox, so no agent code ran and all output is bwrap's)
+            failed_sandbox = (
+                code is not None and self._status is not None and "exit-code" not in self._status.read()
+            )
+            over = self._over_budget()
             self.kill()
-            if what == "loading the agent" and tail.startswith("bwrap:"):
-                raise SandboxUnavailable(
-                    f"bwrap failed to make the sandbox: {tail.splitlines()[0]}"
+            if over is not None:
+                raise AgentError(
+                    f"the agent exceeded its memory budget of {over} during {what} and was stopped"
                 ) from None
+            if failed_sandbox:
+                first = tail.splitlines()[0] if tail else f"exit code {code}"
+                raise SandboxUnavailable(f"bwrap failed to make the sandbox: {first}") from None
             how = _how_it_ended(code)
             raise AgentError(
                 f"the agent process ended during {what} ({how})"
@@ -416,6 +687,68 @@ class AgentProcess:
         finally:
             if budgeted:
                 self.used_s += time.monotonic() - t0
+
+    def _over_budget(self) -> str | None:
+        """The memory budget (as text) where the sandbox was stopped at it, else None."""
+        budget = self.sandbox.limits.memory_budget_bytes
+        if self._watch is not None and self._watch.exceeded is not None:
+            return f"{_size(budget)} (its processes and tmpfs held {_size(self._watch.exceeded)})"
+        if self._group is not None and self._group.oom_killed():
+            return f"{_size(budget)} (its memory cgroup's limit)"
+        return None
+
+
+def _size(n: int) -> str:
+    return f"{n / 1024**3:.3g} GiB" if n >= 1024**3 else f"{n / 1024**2:.3g} MiB"
+
+
+def _write_oom_score_adj(value: bytes, pid: str = "self") -> bool:
+    """Set ``/proc/PID/oom_score_adj`` (plain system calls: also between fork and exec)."""
+    try:
+        fd = os.open(f"/proc/{pid}/oom_score_adj", os.O_WRONLY)
+    except OSError:
+        return False
+    try:
+        os.write(fd, value)
+        return True
+    except OSError:
+        return False
+    finally:
+        os.close(fd)
+
+
+_protected: list[int] = []
+
+
+def _protect_this_process() -> None:
+    """Rate the process that drives agents (the runner, the environment) below them for the
+    kernel's OOM killer: ``RUNNER_OOM_SCORE_ADJ`` where this process may lower its rating (root),
+    never raising it; once per process."""
+    if os.getpid() in _protected:
+        return
+    _protected.append(os.getpid())
+    try:
+        now = int(Path("/proc/self/oom_score_adj").read_text())
+    except (OSError, ValueError):
+        return
+    if now > RUNNER_OOM_SCORE_ADJ:
+        _write_oom_score_adj(str(RUNNER_OOM_SCORE_ADJ).encode())
+
+
+def _session_pids(sid: int) -> list[int]:
+    """The processes of session ``sid`` (a plain child process's own session, ``--no-sandbox``)."""
+    out = []
+    for name in os.listdir("/proc"):
+        if not name.isdigit():
+            continue
+        try:
+            with open(f"/proc/{name}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if len(fields) > 4 and fields[3] == str(sid):
+            out.append(int(name))
+    return out
 
 
 def _pipe_with(data: bytes) -> int:
@@ -428,10 +761,10 @@ def _pipe_with(data: bytes) -> int:
     return r
 
 
-def _sandbox_group(processes: int, cpus: int) -> SandboxGroup | None:
+def _sandbox_group(processes: int, cpus: int, memory_bytes: int) -> SandboxGroup | None:
     """Fresh cgroups for one agent sandbox (None where none can be made here)."""
     try:
-        return SandboxGroup.create(processes, cpus)
+        return SandboxGroup.create(processes, cpus, memory_bytes)
     except OSError as e:
         raise SandboxUnavailable(f"could not make the agent's cgroups: {e}") from None
 

@@ -9,19 +9,28 @@ host spells inside it in a passed-through variable, a checkpoint under ``results
 bound alone), of the runner's files or of its ``/proc``. ``--die-with-parent`` and the PID
 namespace end every process in it when its first process is killed, which the runner does at the
 end of every episode. A seccomp filter
-(``seccomp_filter``) refuses ptrace, process_vm_readv / writev, the kernel keyrings, bpf,
-userfaultfd and io_uring.
+(``seccomp_filter``) refuses ptrace, process_vm_readv / writev, pidfds and process_madvise, memory
+no limit counts (memfd, SysV shared memory), the kernel keyrings, bpf, userfaultfd and io_uring.
 
 Limits (``Limits``) are set with ``setrlimit`` in the child before it execs bwrap (they are inherited
 by everything in the sandbox): address space, file size, open files, processes and CPU seconds.
 The kernel does not enforce RLIMIT_NPROC for root, so the process count is capped by a pids cgroup
 per sandbox (``evl_bench.agents.cgroups``: cgroup2 or v1, joined before bwrap execs); where none can
 be made and the runner is root, nothing caps it, and records say so (``isolation.process_limit``).
-The same module caps the CPU all its processes use together at ``threads`` CPUs (a CFS quota).
+The same module caps the CPU all its processes use together at ``threads`` CPUs (a CFS quota), and
+their memory at ``memory_budget_bytes`` (``memory.max``) where a memory cgroup can be made; elsewhere
+the runner's watcher (``evl_bench.agents.isolation``) sums the sandbox's memory and tmpfs use and
+stops it at the budget. Records say which (``isolation.memory_limit``).
+
+The agent runs as ``SANDBOX_UID`` inside its user namespace, and a Landlock domain of its own
+(``LANDLOCK_BOOT``, applied before any of its code runs) keeps it from reaching bubblewrap's init:
+the kernel refuses it ``/proc/1/mem``, ``/proc/1/fd`` and signals to it; records say whether the
+kernel offered Landlock (``isolation.landlock``).
 """
 
 from __future__ import annotations
 
+import ctypes
 import functools
 import importlib.util
 import os
@@ -35,11 +44,18 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from evl_bench.agents.cgroups import cpu_limit, process_limit
+from evl_bench.agents.cgroups import cpu_limit, memory_limit, process_limit
 
 GiB, MiB = 1024**3, 1024**2
 SHM_BYTES = 64 * MiB
 SANDBOX_HOME = "/home/agent"
+#: The agent's uid and gid inside the sandbox ("nobody"): not root even there.
+SANDBOX_UID = 65534
+#: What counts against an agent's memory budget besides its processes: its tmpfs mounts.
+SANDBOX_TMPFS = ("/tmp", SANDBOX_HOME, "/dev/shm")
+#: How much worse than the runner the kernel's OOM killer rates an agent's processes (set before
+#: exec, inherited; lowering it takes CAP_SYS_RESOURCE), and the runner's own rating where allowed.
+AGENT_OOM_SCORE_ADJ, RUNNER_OOM_SCORE_ADJ = 1000, -500
 #: Variables an agent process gets: these are set (never passed through)...
 THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMEXPR_NUM_THREADS")
 #: ... and these are passed through from the runner when set (the RL agent's checkpoint / backbone;
@@ -73,6 +89,8 @@ class Limits:
     log_bytes: int = 1 * MiB  # agent stdout/stderr kept per episode; the rest is dropped
     threads: int = 1  # OMP / MKL / OpenBLAS threads, and the CPUs its cgroup's quota allows in all
     cpu_seconds: int = 1800  # RLIMIT_CPU per process: the episode budget plus start-up and slack
+    # all its processes' memory and its tmpfs together: a memory cgroup, else the runner's watcher
+    memory_budget_bytes: int = 4 * GiB
 
     def as_record(self) -> dict[str, int]:
         return {k: int(v) for k, v in asdict(self).items()}
@@ -103,7 +121,9 @@ class SandboxConfig:
             **self.limits.as_record(),
             "process_limit": process_limit(),
             "cpu_limit": cpu_limit(),
+            "memory_limit": memory_limit(),
             "seccomp": seccomp,
+            "landlock": self.mode == "bwrap" and landlock_abi() > 0,
         }
 
 
@@ -130,20 +150,27 @@ def _sandbox_problem() -> str | None:
     return None
 
 
-#: Syscalls the sandbox refuses (EPERM), by machine: ptrace and process_vm_readv / writev (bwrap's
-#: init, PID 1 of the sandbox, could be traced, and code injected into it could clear its
-#: parent-death signal, keeping the sandbox alive after the episode), add_key / request_key / keyctl
-#: (the kernel's keyrings are not torn down with the sandbox and are charged to the runner's user);
-#: and, as container runtimes do, the kernel interfaces most used to attack the kernel itself, which
-#: no agent needs: bpf, userfaultfd, io_uring.
+#: Syscalls the sandbox refuses (EPERM), by machine: ptrace, process_vm_readv / writev,
+#: process_madvise / process_mrelease, kcmp and the pidfd calls (pidfd_open, pidfd_getfd,
+#: pidfd_send_signal): bwrap's init, PID 1 of the sandbox, could be read, written or robbed of its
+#: descriptors, and code injected into it could clear its parent-death signal; memfd_create,
+#: memfd_secret and SysV shmget (memory in no mount and no process's resident set: nothing would
+#: count it against the memory budget); add_key / request_key / keyctl (the kernel's keyrings are
+#: not torn down with the sandbox and are charged to the runner's user); and, as container runtimes
+#: do, the kernel interfaces most used to attack the kernel itself, which no agent needs: bpf,
+#: userfaultfd, io_uring.
 _IO_URING = {"io_uring_setup": 425, "io_uring_enter": 426, "io_uring_register": 427}
+_PIDFD = {"pidfd_send_signal": 424, "pidfd_open": 434, "pidfd_getfd": 438, "process_madvise": 440,
+          "memfd_secret": 447, "process_mrelease": 448}  # fmt: skip
 DENIED_SYSCALLS = {
     "x86_64": (0xC000003E, {"ptrace": 101, "process_vm_readv": 310, "process_vm_writev": 311,
-                            "add_key": 248, "request_key": 249, "keyctl": 250,
-                            "bpf": 321, "userfaultfd": 323, **_IO_URING}),
+                            "add_key": 248, "request_key": 249, "keyctl": 250, "kcmp": 312,
+                            "memfd_create": 319, "shmget": 29,
+                            "bpf": 321, "userfaultfd": 323, **_IO_URING, **_PIDFD}),
     "aarch64": (0xC00000B7, {"ptrace": 117, "process_vm_readv": 270, "process_vm_writev": 271,
-                             "add_key": 217, "request_key": 218, "keyctl": 219,
-                             "bpf": 280, "userfaultfd": 282, **_IO_URING}),
+                             "add_key": 217, "request_key": 218, "keyctl": 219, "kcmp": 272,
+                             "memfd_create": 279, "shmget": 194,
+                             "bpf": 280, "userfaultfd": 282, **_IO_URING, **_PIDFD}),
 }  # fmt: skip
 _BPF_LD_ABS, _BPF_JEQ, _BPF_JGE, _BPF_RET = 0x20, 0x15, 0x35, 0x06
 _RET_ALLOW, _RET_EPERM, _RET_ENOSYS = 0x7FFF0000, 0x00050000 | 1, 0x00050000 | 38
@@ -181,11 +208,59 @@ def require_sandbox() -> None:
         raise SandboxUnavailable(problem)
 
 
+#: Landlock's syscalls (one number on every machine) and what the agent's domain handles: making
+#: character and block devices (refused everywhere; it has no capability for them anyway) and, from
+#: ABI 6, signals and abstract sockets beyond the domain. Any domain of its own keeps the agent from
+#: ptrace-like access (``/proc/1/mem``, ``/proc/1/fd``, ``pidfd_getfd``) to processes outside it:
+#: bubblewrap's init.
+_LANDLOCK_CREATE_RULESET, _LANDLOCK_RESTRICT_SELF, _LANDLOCK_VERSION = 444, 446, 1
+LANDLOCK_BOOT = f"""\
+import ctypes, os, struct, sys
+libc = ctypes.CDLL(None, use_errno=True)
+libc.syscall.restype = ctypes.c_long
+L = ctypes.c_long
+abi = libc.syscall(L({_LANDLOCK_CREATE_RULESET}), None, L(0), L({_LANDLOCK_VERSION}))
+if abi > 0:
+    attr = struct.pack("=QQQ", (1 << 6) | (1 << 11), 0, 3)[: 24 if abi >= 6 else 8]
+    fd = libc.syscall(L({_LANDLOCK_CREATE_RULESET}), ctypes.create_string_buffer(attr, len(attr)), L(len(attr)), L(0))
+    if fd < 0 or libc.prctl(38, L(1), L(0), L(0), L(0)) != 0 or libc.syscall(L({_LANDLOCK_RESTRICT_SELF}), L(fd), L(0)) != 0:
+        sys.exit(f"evl-bench: the agent could not be confined (Landlock, errno {{ctypes.get_errno()}})")
+    os.close(fd)
+os.execv(sys.argv[1], sys.argv[1:])
+"""
+
+
+def landlock_abi() -> int:
+    """The Landlock ABI version this kernel offers (0: none, the agent's init stays reachable)."""
+    return _landlock_abi()
+
+
+@functools.cache
+def _landlock_abi() -> int:
+    if not sys.platform.startswith("linux"):
+        return 0
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.syscall.restype = ctypes.c_long
+        L = ctypes.c_long
+        return max(0, int(libc.syscall(L(_LANDLOCK_CREATE_RULESET), None, L(0), L(_LANDLOCK_VERSION))))
+    except (OSError, AttributeError):
+        return 0
+
+
+def confined(argv: list[str]) -> list[str]:
+    """``argv`` run through ``LANDLOCK_BOOT`` by this interpreter, isolated (``-I -S``: no site, no
+    ``.pth`` file, nothing of the agent's runs before the domain is in force)."""
+    return [sys.executable, "-I", "-S", "-c", LANDLOCK_BOOT, *argv]
+
+
 def _namespace_args() -> list[str]:
     # --cap-drop ALL: run by root, bwrap would leave the agent every capability inside its namespaces
     # (enough to unmount what hides the results folder).
+    # --uid / --gid: the agent is not root even inside its user namespace.
+    uid = str(SANDBOX_UID)
     return ["--unshare-all", "--unshare-user", "--disable-userns", "--cap-drop", "ALL", "--die-with-parent",
-            "--new-session", "--hostname", "agent"]  # fmt: skip
+            "--new-session", "--hostname", "agent", "--uid", uid, "--gid", uid]  # fmt: skip
 
 
 def _system_binds() -> list[str]:
