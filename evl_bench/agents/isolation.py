@@ -339,6 +339,7 @@ class AgentProcess:
         self._status: _BwrapStatus | None = None  # bwrap's status descriptor
         self._init: int | None = None  # a pidfd of the sandbox's init (bwrap's PID 1)
         self._watch: _MemoryWatch | None = None
+        self._root: str | None = None  # the sandbox's root, seen from here (``_sandbox_root``)
         self.memory_peak = 0  # the largest memory the watcher saw the sandbox use (bytes)
 
     @property
@@ -506,6 +507,7 @@ class AgentProcess:
         if self._status is not None:
             self._status.close()
             self._status = None
+        self._root = None
         if self._sock is not None:
             self._sock.close()
             self._sock = None
@@ -576,21 +578,38 @@ class AgentProcess:
                     total += process_memory(f.read())
             except (OSError, ValueError):
                 pass
-        init = self._init_pid() if self.sandbox.mode == "bwrap" else None
-        if init is not None:
-            total += sum(tmpfs_used(f"/proc/{init}/root{m}") for m in SANDBOX_TMPFS)
+        root = self._sandbox_root() if self.sandbox.mode == "bwrap" else None
+        if root is not None:
+            total += sum(tmpfs_used(f"{root}{m}") for m in SANDBOX_TMPFS)
         return total
+
+    def _sandbox_root(self) -> str | None:
+        """``/proc/INIT/root``, the sandbox's root seen from here, once bwrap has made it: its
+        ``/proc`` is the sandbox's own (its PID 1 is the init). While bwrap sets it up, the init's
+        root is another, whose /proc and /tmp are not the agent's."""
+        if self._root is not None:
+            return self._root
+        init = self._init_pid()
+        if init is None:
+            return None
+        root = f"/proc/{init}/root"
+        try:
+            if os.readlink(f"{root}/proc/1/ns/pid") != os.readlink(f"/proc/{init}/ns/pid"):
+                return None
+        except OSError:
+            return None
+        self._root = root  # the init cannot change its root again (it has no capability left)
+        return root
 
     def _member_dirs(self) -> list[str]:
         """The ``/proc`` folders of the sandbox's processes: those its init's own ``/proc`` shows
         (its PID namespace), else those in its cgroups, else those of the agent's session."""
         if self.sandbox.mode == "bwrap":
-            init = self._init_pid()
-            if init is None:
+            root = self._sandbox_root()
+            if root is None:
                 return []
-            root = f"/proc/{init}/root/proc"
             try:
-                return [f"{root}/{n}" for n in os.listdir(root) if n.isdigit()]
+                return [f"{root}/proc/{n}" for n in os.listdir(f"{root}/proc") if n.isdigit()]
             except OSError:
                 return []
         if self._group is not None:
