@@ -22,6 +22,7 @@ import json
 import multiprocessing
 import multiprocessing.connection
 import os
+import select
 import selectors
 import signal
 import socket
@@ -158,8 +159,9 @@ class _OutputSink:
         self._eof.set()
 
     def _drain(self) -> bool:
-        """Take what the pipe holds now; False at its end (every writer gone)."""
-        while True:
+        """Take what the pipe holds now (at most 1 MiB, so that a writer that never stops cannot
+        keep the thread from seeing ``close``); False at its end (every writer gone)."""
+        for _ in range(16):
             try:
                 chunk = os.read(self.fd, 65536)
             except BlockingIOError:
@@ -169,6 +171,7 @@ class _OutputSink:
             if not chunk:
                 return False
             self._take(chunk)
+        return True
 
     def _take(self, chunk: bytes) -> None:
         self.tail = (self.tail + chunk)[-_TAIL_BYTES:]
@@ -588,6 +591,9 @@ class AgentProcess:
         ``/proc`` is the sandbox's own (its PID 1 is the init). While bwrap sets it up, the init's
         root is another, whose /proc and /tmp are not the agent's."""
         if self._root is not None:
+            init_fd = self._init
+            if init_fd is None or select.select([init_fd], [], [], 0)[0]:  # the init has ended
+                return None
             return self._root
         init = self._init_pid()
         if init is None:
@@ -598,7 +604,8 @@ class AgentProcess:
                 return None
         except OSError:
             return None
-        self._root = root  # the init cannot change its root again (it has no capability left)
+        if self._init is not None:  # pinned: the init cannot change its root again (no capability left)
+            self._root = root
         return root
 
     def _member_dirs(self) -> list[str]:
