@@ -416,8 +416,10 @@ def main() -> None:
         m = memory_bound(args.grow)
         gib = 1024**3
         print(f"\na hostile agent growing by {args.grow} MiB (tmpfs files, 4 children, its own memory):")
-        print(f"  budget {m['budget'] / gib:.2f} GiB; the watcher's largest sum {m['peak'] / gib:.2f} GiB; "
-              f"largest MemAvailable drop {m['drop'] / gib:.2f} GiB; stopped after {m['seconds']:.1f} s")  # fmt: skip
+        mib = 1024**2
+        print(f"  budget {m['budget'] / gib:.2f} GiB; the watcher's largest sum {m['peak'] / mib:.0f} MiB "
+              f"({(m['peak'] - m['budget']) / mib:+.0f} MiB over the budget); largest MemAvailable drop "
+              f"{m['drop'] / mib:.0f} MiB; stopped after {m['seconds']:.1f} s")  # fmt: skip
         print(f"  the step ended: {m['ended']}")
 
     if args.agent_time:

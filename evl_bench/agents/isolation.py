@@ -725,7 +725,8 @@ class AgentProcess:
 
 
 def _size(n: int) -> str:
-    return f"{n / 1024**3:.3g} GiB" if n >= 1024**3 else f"{n / 1024**2:.3g} MiB"
+    """``n`` bytes in whole GiB where it is that, else in MiB."""
+    return f"{n // 1024**3} GiB" if n and n % 1024**3 == 0 else f"{n / 1024**2:.0f} MiB"
 
 
 def _write_oom_score_adj(value: bytes, pid: str = "self") -> bool:
