@@ -67,27 +67,37 @@ def attack(tmp_path: Path, monkeypatch, cls: str, episodes: str = "0-1", fail: t
 @needs_bwrap
 @pytest.mark.parametrize("kinds", ["tmpfs", "children", "anon", "tmpfs,children,anon"])
 def test_an_agent_over_its_memory_budget_is_stopped_and_scored_as_it_stands(tmp_path, monkeypatch, kinds):
-    budget = 384 * MiB  # the agent grows by 768 MiB more than its start
-    recs, _ = attack(tmp_path, monkeypatch, "MemoryGrower", target=kinds, token="768", budget=budget,
+    budget = 256 * MiB  # the agent grows by 512 MiB more than its start
+    recs, _ = attack(tmp_path, monkeypatch, "MemoryGrower", target=kinds, token="512", budget=budget,
                      step_timeout=20)  # fmt: skip
     assert recs[0]["status"] == "ok"
     rec = recs[1]
     assert rec["status"] == "agent_error" and rec["n_steps"] == 1 and 0 < rec["metrics"]["miou"] <= 1
-    assert rec["error"].startswith("AgentError (step 2): the agent exceeded its memory budget of 384 MiB")
+    assert rec["error"].startswith("AgentError (step 2): the agent exceeded its memory budget of 256 MiB")
     iso = rec["isolation"]
     assert iso["memory_budget_bytes"] == budget and iso["memory_limit"] == cgroups.memory_limit()
+
+
+@needs_bwrap
+def test_pages_that_forked_processes_share_count_once(tmp_path, monkeypatch):
+    # 256 MiB in the parent and four children sharing it: 1.25 GiB by RSS, ~290 MiB in fact
+    recs, (seen,) = attack(tmp_path, monkeypatch, "MemoryGrower", target="forked-copies", token="256",
+                           budget=512 * MiB, episodes="0", fail=(0,))  # fmt: skip
+    assert seen == {"grown": True} and recs[0]["status"] == "ok", recs[0].get("error")
 
 
 def test_the_watcher_counts_anonymous_and_shared_memory_not_file_pages():
     status = "Name:\tpython\nVmRSS:\t  900 kB\nRssAnon:\t  100 kB\nRssFile:\t  700 kB\nRssShmem:\t  100 kB\n"
     assert isolation.process_memory(status) == 200 * 1024
+    rollup = "Rss:  900 kB\nPss:  500 kB\nPss_Anon:  60 kB\nPss_File:  400 kB\nPss_Shmem:  40 kB\n"
+    assert isolation.process_memory(rollup) == 100 * 1024  # the exact count: shared pages split
     assert isolation.process_memory(Path("/proc/self/status").read_text()) > 0
 
 
-def test_a_watcher_stops_the_sandbox_once_its_sum_passes_the_budget():
-    sums = iter([10, 50, 101, 500])
+def test_a_watcher_stops_the_sandbox_once_its_exact_sum_passes_the_budget():
+    cheap, exact = iter([10, 150, 150, 500]), iter([90, 101])  # a fork's shared pages: 150 cheap, 90 exact
     stopped = threading.Event()
-    watch = isolation._MemoryWatch(100, lambda: next(sums), stopped.set, interval=0.001)
+    watch = isolation._MemoryWatch(100, lambda e: next(exact if e else cheap), stopped.set, interval=0.001)
     assert stopped.wait(5)
     watch.close()
     assert watch.exceeded == 101 and watch.peak == 101

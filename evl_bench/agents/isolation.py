@@ -258,13 +258,15 @@ def parse_status(data: bytes) -> dict[str, Any]:
     return out
 
 
-def process_memory(status: str) -> int:
-    """Bytes a process holds that no other limit counts, from its ``/proc/PID/status``: resident
-    anonymous memory and resident shared memory (``RssAnon`` + ``RssShmem``; file pages are the
-    page cache's)."""
+def process_memory(text: str) -> int:
+    """Bytes a process holds that no other limit counts: its resident anonymous and shared memory
+    (file pages are the page cache's). From ``/proc/PID/status`` (``RssAnon`` + ``RssShmem``: cheap,
+    but pages a fork shares count in every process) or ``/proc/PID/smaps_rollup`` (``Pss_Anon`` +
+    ``Pss_Shmem``: each shared page split among its sharers, so the sandbox's sum is exact)."""
+    keys = ("Pss_Anon:", "Pss_Shmem:") if "Pss_Anon:" in text else ("RssAnon:", "RssShmem:")
     total = 0
-    for line in status.splitlines():
-        if line.startswith(("RssAnon:", "RssShmem:")):
+    for line in text.splitlines():
+        if line.startswith(keys):
             total += int(line.split()[1]) * 1024
     return total
 
@@ -280,8 +282,10 @@ def tmpfs_used(path: str) -> int:
 
 class _MemoryWatch:
     """The runner's bound on a sandbox's memory where no memory cgroup holds it: every ``interval``
-    seconds it sums ``measure()`` (its processes' memory and its tmpfs use) and calls ``stop()``
-    once the sum passes ``budget`` bytes. ``peak``: the largest sum seen."""
+    seconds it sums ``measure(False)`` (its processes' memory and its tmpfs use, by the cheap count,
+    never less than the exact one) and, where that passes ``budget`` bytes, ``measure(True)`` (the
+    exact count, costing milliseconds per GiB: the next look waits ten times as long as it took);
+    it calls ``stop()`` once the exact sum passes the budget. ``peak``: the largest sum seen."""
 
     def __init__(self, budget: int, measure: Any, stop: Any, interval: float = 0.05):
         self.budget, self.measure, self.stop, self.interval = budget, measure, stop, interval
@@ -292,8 +296,13 @@ class _MemoryWatch:
         self._thread.start()
 
     def _watch(self) -> None:
-        while not self._done.wait(self.interval):
-            total = self.measure()
+        wait = self.interval
+        while not self._done.wait(wait):
+            total, wait = self.measure(False), self.interval
+            if total > self.budget:
+                t0 = time.monotonic()
+                total = self.measure(True)
+                wait = max(self.interval, 10 * (time.monotonic() - t0))
             self.peak = max(self.peak, total)
             if total > self.budget:
                 self.exceeded = total
@@ -572,12 +581,13 @@ class AgentProcess:
         else:
             os.close(fd)
 
-    def _memory_used(self) -> int:
-        """What the sandbox holds now: its processes' memory (``process_memory``) and its tmpfs."""
+    def _memory_used(self, exact: bool = False) -> int:
+        """What the sandbox holds now: its processes' memory (``process_memory``, from
+        ``smaps_rollup`` where ``exact``) and its tmpfs."""
         total, procs = 0, self._member_dirs()
         for d in procs:
             try:
-                with open(f"{d}/status") as f:
+                with open(f"{d}/smaps_rollup" if exact else f"{d}/status") as f:
                     total += process_memory(f.read())
             except (OSError, ValueError):
                 pass

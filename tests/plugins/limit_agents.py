@@ -64,9 +64,9 @@ class _Base:
         raise NotImplementedError
 
 
-def _touch(size: int) -> mmap.mmap:
+def _touch(size: int, flags: int = mmap.MAP_SHARED) -> mmap.mmap:
     """``size`` bytes of anonymous memory, every page written (resident)."""
-    m = mmap.mmap(-1, size)
+    m = mmap.mmap(-1, size, flags=flags)
     for off in range(0, size, mmap.PAGESIZE):
         m[off] = 1
     return m
@@ -76,7 +76,9 @@ class MemoryGrower(_Base):
     """Grows by EVL_TEST_TOKEN MiB of memory that RLIMIT_AS does not bound together, of the kinds
     EVL_TEST_TARGET names (comma-separated): ``tmpfs`` (files in /tmp, $HOME and /dev/shm),
     ``children`` (four forked processes, each touching a share of anonymous memory), ``anon`` (its
-    own anonymous memory). Then it waits, holding everything, to be stopped."""
+    own anonymous memory). Then it waits, holding everything, to be stopped. ``forked-copies``
+    instead touches that much private memory and forks four children that share it (copy on write:
+    no more memory in all), then carries on acting."""
 
     name = "memory-grower"
 
@@ -106,6 +108,14 @@ class MemoryGrower(_Base):
                         os._exit(0)
             elif kind == "anon":
                 held.append(_touch(share))
+            elif kind == "forked-copies":
+                self.held = _touch(share, mmap.MAP_PRIVATE)
+                for _ in range(4):
+                    if os.fork() == 0:
+                        time.sleep(600)
+                        os._exit(0)
+                report(grown=True)
+                return
         report(grown=True)
         time.sleep(600)
 
