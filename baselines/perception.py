@@ -10,6 +10,9 @@ strategy (whether to take a perception action instead), as in the paper's sectio
   23.9, frontier 24.2 / 21.6; fewer collects because the mask can jump from below 30 % to above 85 % in
   one move).
 - ``random``: each step, follow the movement policy with probability 0.8, Annotate with 0.1, Collect 0.1.
+- ``entropy``, ``least-confidence``, ``margin``, ``bald``, ``coreset``: Annotate when an acquisition
+  function's score of the current view reaches a threshold chosen on train houses, Collect by the
+  threshold rule's Collect (``baselines.acquisition``).
 
 The movement policy is queried only on steps where a movement is executed, and it is told whether its own
 previous movement collided (the flag is carried across perception steps).
@@ -22,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from baselines.acquisition import ACQUISITION_STRATEGIES, AcquisitionPerception
 from evl_bench.actions import ANNOTATE, COLLECT, MOVEMENT_ACTIONS
 from evl_bench.agents.threshold import ThresholdPerception
 from evl_bench.world.geometry import Pose2D
@@ -59,14 +63,18 @@ class RandomPerception:
         return None
 
 
-PERCEPTION_STRATEGIES: dict[str, type[ThresholdPerception] | type[RandomPerception]] = {
+PerceptionStrategy = ThresholdPerception | RandomPerception | AcquisitionPerception
+
+PERCEPTION_STRATEGIES: dict[str, type[PerceptionStrategy]] = {
     "threshold": ThresholdPerception,
     "random": RandomPerception,
+    **ACQUISITION_STRATEGIES,
 }
 
 
-def make_perception(name: str) -> ThresholdPerception | RandomPerception:
-    """Strategy by name ("threshold" or "random") with the paper's settings."""
+def make_perception(name: str) -> PerceptionStrategy:
+    """Strategy by name with its settings ("threshold", "random": the paper's; the acquisition
+    strategies: their thresholds chosen on train houses)."""
     try:
         return PERCEPTION_STRATEGIES[name]()
     except KeyError:
@@ -81,7 +89,9 @@ class BaselineAgent(ABC):
     Subclasses set ``base_name``, ``privileged`` and ``movement_deterministic`` and implement
     ``_reset_movement(observation, info)`` and ``_move(observation, collided) -> int`` (0-4); they may
     override ``_observe(observation)``, which sees every observation (reset and each step).
-    The name is ``base_name`` for the threshold strategy and ``base_name-random-perception`` otherwise.
+    The name is ``base_name`` for the threshold strategy, ``base_name-<strategy>`` for an acquisition
+    strategy (``bounce-entropy``) and ``base_name-random-perception`` for the random one. The agent reads
+    its own ``observation_keys`` and those its strategy names.
     Random streams restart at every reset from ``seed`` and the episode seed the runner passes in
     ``info["seed"]``, so an episode depends on neither the episodes before it nor the process.
     """
@@ -96,8 +106,10 @@ class BaselineAgent(ABC):
     def __init__(self, perception: str = "threshold", seed: int = 0) -> None:
         self.perception = make_perception(perception)
         self.seed = int(seed)
-        self.name = (
-            self.base_name if perception == "threshold" else f"{self.base_name}-{perception}-perception"
+        suffix = getattr(self.perception, "agent_suffix", f"{perception}-perception")
+        self.name = self.base_name if perception == "threshold" else f"{self.base_name}-{suffix}"
+        self.observation_keys = type(self).observation_keys | getattr(
+            self.perception, "observation_keys", frozenset()
         )
         self.deterministic = self.movement_deterministic and self.perception.deterministic
         self.rng = np.random.default_rng(self.seed)
@@ -109,6 +121,8 @@ class BaselineAgent(ABC):
         move_seq, perception_seq = np.random.SeedSequence(entropy).spawn(2)
         self.rng = np.random.default_rng(move_seq)
         self.perception.reset(np.random.default_rng(perception_seq))
+        if isinstance(self.perception, AcquisitionPerception):
+            self.perception.observe_start(observation)
         self._awaiting_outcome = False
         self._collided = False
         self._reset_movement(observation, info)

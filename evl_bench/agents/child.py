@@ -33,8 +33,9 @@ def _send(sock: socket.socket, op: str, **fields: object) -> None:
 
 def serve(sock: socket.socket, ref_json: str) -> int:
     from evl_bench.actions import check_action
-    from evl_bench.agents.base import OBSERVATION_KEYS, declared_observation_keys
+    from evl_bench.agents.base import declared_observation_keys
     from evl_bench.agents.plugins import AgentRef, load_agent, traceback_tail
+    from evl_bench.env.actions import DEFAULT_OBSERVATION_KEYS
 
     try:
         agent = load_agent(AgentRef(**json.loads(ref_json)))
@@ -44,7 +45,7 @@ def serve(sock: socket.socket, ref_json: str) -> int:
     keys = declared_observation_keys(agent)
     _send(sock, "hello", name=str(agent.name), privileged=sorted(agent.privileged),
           deterministic=bool(agent.deterministic),
-          observation_keys=sorted(OBSERVATION_KEYS if keys is None else keys))  # fmt: skip
+          observation_keys=sorted(DEFAULT_OBSERVATION_KEYS if keys is None else keys))  # fmt: skip
     while True:
         try:
             msg = wire.recv_request(sock)

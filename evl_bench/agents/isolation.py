@@ -51,6 +51,7 @@ from evl_bench.agents.sandbox import (
     set_limits,
     venv_binds,
 )
+from evl_bench.env.actions import DEFAULT_OBSERVATION_KEYS
 
 __all__ = [
     "AgentError", "AgentFailure", "AgentInfo", "AgentProcess", "AgentTimeout", "InvalidAction",
@@ -90,7 +91,8 @@ class AgentInfo:
     name: str
     privileged: frozenset[str]
     deterministic: bool
-    observation_keys: frozenset[str] = OBSERVATION_KEYS  # what it reads (declared; default every key)
+    #: What it reads (declared; the default: every key but the opt-in ones).
+    observation_keys: frozenset[str] = DEFAULT_OBSERVATION_KEYS
 
 
 def check_plain(value: Any, where: str = "value") -> None:

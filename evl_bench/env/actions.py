@@ -25,11 +25,20 @@ from evl_bench.actions import (
 )
 
 PRIVILEGED = frozenset({"pose", "depth", "floor_plan"})
-#: Every key an observation can have (docs/task.md); ``features``, ``pose`` and ``depth`` only where
-#: asked for or declared. An agent that declares ``observation_keys`` gets only those.
-OBSERVATION_KEYS = frozenset({"image", "segmentation", "propagated", "collided", "features", "pose", "depth"})
+#: Keys an agent gets only when it names them in ``observation_keys`` (docs/task.md): the network's
+#: uncertainty about the current view (softmax maps; Monte-Carlo-dropout mutual information), each an
+#: extra cost per step.
+OPT_IN_KEYS = frozenset({"uncertainty", "bald"})
+#: What an agent that declares no ``observation_keys`` gets (``features``, ``pose`` and ``depth`` only
+#: where asked for or declared).
+DEFAULT_OBSERVATION_KEYS = frozenset(
+    {"image", "segmentation", "propagated", "collided", "features", "pose", "depth"}
+)
+#: Every key an observation can have (docs/task.md). An agent that declares ``observation_keys`` gets
+#: only those.
+OBSERVATION_KEYS = DEFAULT_OBSERVATION_KEYS | OPT_IN_KEYS
 
 __all__ = [
-    "ACTIONS", "ANNOTATE", "COLLECT", "MOVEMENT_ACTIONS", "MOVE_FORWARD", "MOVE_LEFT", "MOVE_RIGHT", "NUM_ACTIONS",
-    "NUM_MOVES", "OBSERVATION_KEYS", "PRIVILEGED", "ROTATE_LEFT", "ROTATE_RIGHT", "check_action", "is_movement",
+    "ACTIONS", "ANNOTATE", "COLLECT", "DEFAULT_OBSERVATION_KEYS", "MOVEMENT_ACTIONS", "MOVE_FORWARD", "MOVE_LEFT", "MOVE_RIGHT", "NUM_ACTIONS",
+    "NUM_MOVES", "OBSERVATION_KEYS", "OPT_IN_KEYS", "PRIVILEGED", "ROTATE_LEFT", "ROTATE_RIGHT", "check_action", "is_movement",
 ]  # fmt: skip

@@ -11,7 +11,7 @@ import numpy as np
 from gymnasium import spaces
 
 from evl_bench.actions import ACTIONS, NUM_ACTIONS, check_action
-from evl_bench.env.actions import OBSERVATION_KEYS, PRIVILEGED
+from evl_bench.env.actions import DEFAULT_OBSERVATION_KEYS, OBSERVATION_KEYS, OPT_IN_KEYS, PRIVILEGED
 from evl_bench.env.episode import Body, Episode
 from evl_bench.env.summary import EpisodeSummary
 from evl_bench.env.tasks import EpisodeTable, TaskSpec, get_task
@@ -26,11 +26,11 @@ def observation_space(
     camera: CameraConfig,
     privileged: frozenset[str],
     feature_extractor: Callable[[np.ndarray], np.ndarray] | None = None,
-    keys: frozenset[str] = OBSERVATION_KEYS,
+    keys: frozenset[str] = DEFAULT_OBSERVATION_KEYS,
 ) -> spaces.Dict:
     """image I_t, predicted segmentation S_t, propagated annotation P_t (255 = unknown), the bump
-    sensor; F_t when asked for; pose / depth only for agents that declared them; of these only
-    ``keys``."""
+    sensor; F_t when asked for; pose / depth only for agents that declared them; the network's
+    uncertainty maps only where ``keys`` names them; of these only ``keys``."""
     H, W = camera.height, camera.width
     obs: dict[str, spaces.Space] = {
         "image": spaces.Box(0, 255, (H, W, 3), np.uint8),
@@ -45,7 +45,22 @@ def observation_space(
         obs["pose"] = spaces.Box(-np.inf, np.inf, (3,), np.float32)
     if "depth" in privileged:
         obs["depth"] = spaces.Box(0.0, np.inf, (H, W), np.float32)
+    obs.update(uncertainty_spaces(H, W, keys & OPT_IN_KEYS))
     return spaces.Dict({k: v for k, v in obs.items() if k in keys})
+
+
+def uncertainty_spaces(H: int, W: int, keys: frozenset[str]) -> dict[str, spaces.Space]:
+    """The opt-in uncertainty keys among ``keys``: ``uncertainty`` (3, H, W) float32, per pixel the
+    softmax's entropy in nats (0 .. ln 40), its largest probability and the margin between the two
+    largest (0 .. 1); ``bald`` (H, W) float32, the Monte-Carlo-dropout mutual information (0 .. ln 40)."""
+    h_max = np.float32(np.log(NUM_CLASSES))
+    high = np.broadcast_to(np.array([h_max, 1.0, 1.0], np.float32)[:, None, None], (3, H, W)).copy()
+    out: dict[str, spaces.Space] = {}
+    if "uncertainty" in keys:
+        out["uncertainty"] = spaces.Box(np.zeros((3, H, W), np.float32), high, dtype=np.float32)
+    if "bald" in keys:
+        out["bald"] = spaces.Box(0.0, h_max, (H, W), np.float32)
+    return out
 
 
 def camera_info(camera: CameraConfig) -> dict[str, Any]:
@@ -75,9 +90,10 @@ def privileged_reset_info(privileged: frozenset[str], start: Pose2D, nav: NavGri
 
 
 def check_observation_keys(keys: Iterable[str] | None) -> frozenset[str]:
-    """The keys an agent asked for (None: all), or ValueError naming the unknown ones."""
+    """The keys an agent asked for (None: every key but the opt-in ones), or ValueError naming the
+    unknown ones."""
     if keys is None:
-        return OBSERVATION_KEYS
+        return DEFAULT_OBSERVATION_KEYS
     keys = frozenset(keys)
     if keys - OBSERVATION_KEYS:
         raise ValueError(
@@ -274,10 +290,15 @@ def body_observation(
     i: int,
     privileged: frozenset[str],
     feature_extractor: Callable[[np.ndarray], np.ndarray] | None,
-    keys: frozenset[str] = OBSERVATION_KEYS,
+    keys: frozenset[str] = DEFAULT_OBSERVATION_KEYS,
 ) -> dict[str, Any]:
     """The observation of body i (shared by the single- and the multi-agent env), ``keys`` only."""
-    return observation_of(ep.bodies[i], ep.predict, ep.timed, privileged, feature_extractor, keys)
+    body = ep.bodies[i]
+    if not keys & OPT_IN_KEYS:
+        return observation_of(body, ep.predict, ep.timed, privileged, feature_extractor, keys)
+    obs = observation_of(body, ep.predict, ep.timed, privileged, feature_extractor, keys - OPT_IN_KEYS - {"segmentation"})  # fmt: skip
+    obs.update(ep.view_outputs(i, keys & (OPT_IN_KEYS | {"segmentation"})))  # S_t and the maps: one pass
+    return obs
 
 
 def observation_of(
@@ -286,13 +307,18 @@ def observation_of(
     timed: Callable[[str], Any],
     privileged: frozenset[str],
     feature_extractor: Callable[[np.ndarray], np.ndarray] | None,
-    keys: frozenset[str] = OBSERVATION_KEYS,
+    keys: frozenset[str] = DEFAULT_OBSERVATION_KEYS,
 ) -> dict[str, Any]:
-    """A body's observation, ``keys`` only; ``predict`` gives S_t from the RGB image (the episode's
+    """A body's observation, ``keys`` only (the opt-in uncertainty keys: ``body_observation``); ``predict`` gives S_t from the RGB image (the episode's
     network, or the explore env's all-unknown map), ``timed`` times the feature extractor."""
     obs: dict[str, Any] = {}
     if "image" in keys:
         obs["image"] = body.frame.rgb.copy()
+    if keys & OPT_IN_KEYS:
+        raise ValueError(
+            f"the observation keys {sorted(keys & OPT_IN_KEYS)} need the task's segmentation network: "
+            "leave them out here"
+        )
     if "segmentation" in keys:
         obs["segmentation"] = predict(body.frame.rgb)
     if "propagated" in keys:

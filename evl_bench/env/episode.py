@@ -312,6 +312,28 @@ class Episode:
         with self.timed("predict"):
             return self.segmenter.predict(image[None])[0].astype(np.uint8)
 
+    def view_outputs(self, i: int, keys: frozenset[str]) -> dict[str, np.ndarray]:
+        """Of body i's view, the keys named among ``segmentation`` (S_t), ``uncertainty`` and ``bald``
+        (docs/task.md), from one forward pass of the network; the BALD map's dropout masks come from
+        a stream of the network's seed, the step and the body, so an episode stays a function of its
+        address and its actions."""
+        bald_seed = None
+        if "bald" in keys:
+            state = np.random.SeedSequence([self.segmenter.seed, self.t, i, 0xBA1D]).generate_state(1)
+            bald_seed = int(state[0])
+        with self.timed("uncertainty"):
+            out = self.segmenter.view_outputs(
+                self.bodies[i].frame.rgb, uncertainty="uncertainty" in keys, bald_seed=bald_seed
+            )
+        obs: dict[str, np.ndarray] = {}
+        if "segmentation" in keys:
+            obs["segmentation"] = out.segmentation
+        if out.uncertainty is not None and "uncertainty" in keys:
+            obs["uncertainty"] = out.uncertainty
+        if out.bald is not None:
+            obs["bald"] = out.bald
+        return obs
+
     # ------------------------------------------------------------------ outputs
     def timed(self, name: str):
         return Timer(self.timing, name)

@@ -197,6 +197,15 @@ class OnlineSegmenter:
         self.net.load_state_dict(weights)
         self.optimizer.load_state_dict(optimizer)
 
+    def view_outputs(self, image: np.ndarray, uncertainty: bool = False, bald_seed: int | None = None):
+        """S_t of one uint8 (H, W, 3) image (the floats of ``predict``) and, from the same forward pass,
+        its softmax uncertainty maps and (``bald_seed``: the seed of the test-time dropout masks) its
+        BALD map: an ``evl_bench.perception.uncertainty.ViewOutputs``."""
+        from evl_bench.perception.uncertainty import view_outputs
+
+        gen = None if bald_seed is None else torch.Generator().manual_seed(int(bald_seed))
+        return view_outputs(self.net, image, self.device, uncertainty=uncertainty, bald_generator=gen)
+
     @torch.no_grad()
     def predict(self, images: np.ndarray, chunk: int = 64) -> np.ndarray:
         """uint8 (N, H, W, 3) or (H, W, 3) -> uint8 class ids (N, H, W) or (H, W)."""
