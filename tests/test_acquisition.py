@@ -189,6 +189,16 @@ def test_coreset_annotates_views_far_from_every_annotated_one() -> None:
     assert at.choose(obs(image=grey(51))) == ANNOTATE  # a distance equal to the threshold annotates
 
 
+def test_matched_threshold_takes_the_candidate_closest_to_the_rate(load_script) -> None:
+    matched = load_script("benchmarks/analyses/acquisition_thresholds.py").matched_threshold
+    scores = np.arange(1.0, 11.0)
+    assert matched(scores, 0.1) == (10.0, 0.1, 10)  # 1 of 10 at >= 10
+    assert matched(scores, 0.25) == (9.0, 0.2, 10)  # >= 8: 0.3, >= 9: 0.2, a tie: the larger
+    assert matched(np.array([0.5, 0.5, 0.5, 2.0]), 0.3) == (2.0, 0.25, 2)  # distinct values only
+    with pytest.raises(ValueError, match="no scores"):
+        matched(np.array([]), 0.1)
+
+
 def test_a_strategy_needs_a_threshold() -> None:
     for name, cls in ACQUISITION_STRATEGIES.items():
         assert THRESHOLDS.get(name) is not None, name  # chosen on train houses and committed
@@ -306,21 +316,23 @@ REPLAYED = {
 @pytest.mark.parametrize("agent", sorted(REPLAYED))
 def test_committed_records_replay_exactly_with_the_uncertainty_keys(agent: str) -> None:
     """The record's episode run again from its actions, the env computing ``uncertainty`` and
-    ``bald`` (and S_t with them) at every step: every field about the episode as committed."""
+    ``bald`` (and S_t with them) at every step: every field about the episode as the runner's own
+    replay (which asks for ``collided`` alone) gives it, and, on the CPU the record was made on, as
+    committed (floats differ across CPU families: tests/test_verify.py)."""
     from evl_bench.challenge.rounds import load_round
     from evl_bench.runner.episode import cpu_fingerprint, run_episode
     from evl_bench.runner.local import limited_threads
-    from evl_bench.runner.replay import REPLAY_KEYS, ReplayAgent, compare, record_threads, replay_job
+    from evl_bench.runner.replay import REPLAY_KEYS, ReplayAgent, compare, record_threads, replay, replay_job
 
     path = REPO / "results" / "evl__FixedSteps-v0" / agent / REPLAYED[agent]
     records = [d for d in map(json.loads, path.read_text().splitlines()) if d.get("schema_version") == 2]
     d = min(records, key=lambda r: r["wall_time_s"])
-    if d["versions"]["cpu"] != cpu_fingerprint():
-        pytest.skip(f"records made on {d['versions']['cpu']}, this is {cpu_fingerprint()}")
     rnd = load_round("round-1") if d["split"].startswith("challenge") else None
     job = replay_job(d, challenge=rnd)
     job = dataclasses.replace(job, observation_keys=REPLAY_KEYS | {"segmentation", "uncertainty", "bald"})
     with limited_threads(record_threads(d)):
         replayed = run_episode(job, d["split"], d["episode"], agent=ReplayAgent(d["actions"])).to_dict()  # type: ignore[arg-type]
-    assert replayed["timing"]["uncertainty"] > 0  # the maps were computed at every step
-    assert compare(d, replayed) == []
+    assert replayed["timing"]["uncertainty"] > 0 and replayed["status"] == d["status"]
+    assert compare(replay(d, challenge=rnd), replayed) == []  # with and without the keys: the same
+    if d["versions"]["cpu"] == cpu_fingerprint():
+        assert compare(d, replayed) == []

@@ -1,9 +1,10 @@
 """The acquisition strategies' Annotate thresholds, chosen on train houses only at bounce's annotation rate.
 
-    nice -n 10 .venv/bin/python benchmarks/analyses/acquisition_thresholds.py [--episodes 4] [--out FILE]
+    nice -n 10 .venv/bin/python benchmarks/analyses/acquisition_thresholds.py [--seeds 0,1,2,3] [--out FILE]
+    .venv/bin/python benchmarks/analyses/acquisition_thresholds.py --from-logs FILE [FILE ...]
 
-Runs bounce (its movements and its threshold perception rule, unchanged) on ``--episodes`` random-start
-train episodes of FixedSteps-v0 (``reset(seed=s)`` for s = 0, 1, ...: train houses, never val or test),
+Runs bounce (its movements and its threshold perception rule, unchanged) on random-start train
+episodes of FixedSteps-v0 (``reset(seed=s)`` for s in ``--seeds``: train houses, never val or test),
 with the opt-in ``uncertainty`` and ``bald`` observations and the image, and logs every step's score of
 the current view for each acquisition function of baselines/acquisition.py (the coreset distance
 against bounce's own annotated views, the first view included). For each score it then picks, among
@@ -11,8 +12,10 @@ every distinct logged value as a candidate, the threshold whose share of steps a
 closest to bounce's rate on FixedSteps-v0 val (852 Annotates in 33 x 256 steps, 0.1009 per step): a
 matched annotation budget. Printed: per strategy the threshold, the share of logged steps it
 annotates, the number of candidates compared, and the score's quantiles; bounce's own train rate; the
-cost of the observations per step. ``--out`` writes the logged scores and the choice as JSON lines.
-Takes: about 1-3 minutes of one core per episode (cpu preset, 256 steps).
+wall time of the components per step. ``--out`` appends each episode's log (its scores, actions and
+timing) as a JSON line when it ends; ``--from-logs`` makes the choice from such files alone (seeds run
+in separate processes, then combined).
+Takes: about 1-3 minutes of one core per episode (cpu preset, 256 steps); ``--from-logs`` a second.
 """
 
 from __future__ import annotations
@@ -87,48 +90,57 @@ def log_episode(task: str, seed: int) -> dict:
     return {"seed": seed, "scores": rows, "actions": actions, "timing": timing}
 
 
-def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--task", default="evl/FixedSteps-v0")
-    p.add_argument("--episodes", type=int, default=4, help="train episodes, seeds 0.. (default 4)")
-    p.add_argument("--out", type=Path, default=None, help="write the logs and the choice (JSON lines)")
-    args = p.parse_args()
-
-    import torch
-
-    torch.set_num_threads(1)  # as every episode computes
-    logs = []
-    for seed in range(args.episodes):
-        t0 = time.perf_counter()
-        logs.append(log_episode(args.task, seed))
-        n_ann = logs[-1]["actions"].count(5)
-        print(f"train seed {seed}: {n_ann} Annotates in {len(logs[-1]['actions'])} steps, "
-              f"{time.perf_counter() - t0:.0f} s", flush=True)  # fmt: skip
+def choose(logs: list[dict]) -> dict[str, dict[str, float]]:
+    """Print and return each strategy's matched threshold over the episodes of ``logs``."""
     steps = sum(len(x["actions"]) for x in logs)
     bounce_rate = sum(x["actions"].count(5) for x in logs) / steps
-    print(f"\n{args.task}, {args.episodes} train episodes, {steps} steps; bounce's own rate here "
+    seeds = [x["seed"] for x in logs]
+    print(f"\n{len(logs)} train episodes (seeds {seeds}), {steps} steps; bounce's own rate here "
           f"{bounce_rate:.4f}, target (val) {TARGET_RATE:.4f} per step")  # fmt: skip
     choice = {}
-    print(f"{'strategy':18} {'threshold':>10} {'rate':>7} {'candidates':>10}   q10 / q50 / q90")
+    print(f"{'strategy':18} {'threshold':>12} {'rate':>7} {'candidates':>10}   q10 / q50 / q90")
     for name in logs[0]["scores"]:
         s = np.concatenate([np.asarray(x["scores"][name], np.float64) for x in logs])
         c, rate, n = matched_threshold(s, TARGET_RATE)
         choice[name] = {"threshold": c, "rate": rate, "candidates": n}
         q = np.quantile(s, [0.1, 0.5, 0.9])
-        print(f"{name:18} {c:10.6f} {rate:7.4f} {n:10d}   {q[0]:.4f} / {q[1]:.4f} / {q[2]:.4f}")
+        print(f"{name:18} {c!r:>12} {rate:7.4f} {n:10d}   {q[0]:.4f} / {q[1]:.4f} / {q[2]:.4f}")
     per_step = {
         k: sum(x["timing"].get(k, 0.0) for x in logs) / steps * 1000
-        for k in ("uncertainty", "refine", "flow")
+        for k in ("uncertainty", "refine", "flow", "render")
     }
-    print("ms per step (wall): " + ", ".join(f"{k} {v:.1f}" for k, v in per_step.items()))
-    if args.out is not None:
-        with args.out.open("w") as f:
-            for x in logs:
-                f.write(json.dumps(x) + "\n")
-            f.write(
-                json.dumps({"choice": choice, "bounce_rate": bounce_rate, "target_rate": TARGET_RATE}) + "\n"
-            )
-        print(f"wrote {args.out}")
+    print("wall ms per step: " + ", ".join(f"{k} {v:.1f}" for k, v in per_step.items()))
+    return choice
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--task", default="evl/FixedSteps-v0")
+    p.add_argument(
+        "--seeds", default="0,1,2,3", help="train episode seeds, comma-separated (default 0,1,2,3)"
+    )
+    p.add_argument("--out", type=Path, default=None, help="append each episode's log (a JSON line)")
+    p.add_argument("--from-logs", type=Path, nargs="+", default=None, help="choose from these logs only")
+    args = p.parse_args()
+
+    if args.from_logs:
+        logs = [json.loads(line) for f in args.from_logs for line in f.read_text().splitlines()]
+        choose(sorted(logs, key=lambda x: x["seed"]))
+        return
+    import torch
+
+    torch.set_num_threads(1)  # as every episode computes
+    logs = []
+    for seed in (int(v) for v in args.seeds.split(",")):
+        t0 = time.perf_counter()
+        logs.append(log_episode(args.task, seed))
+        n_ann = logs[-1]["actions"].count(5)
+        print(f"train seed {seed}: {n_ann} Annotates in {len(logs[-1]['actions'])} steps, "
+              f"{time.perf_counter() - t0:.0f} s", flush=True)  # fmt: skip
+        if args.out is not None:
+            with args.out.open("a") as f:
+                f.write(json.dumps(logs[-1]) + "\n")
+    choose(logs)
 
 
 if __name__ == "__main__":

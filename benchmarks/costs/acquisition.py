@@ -1,7 +1,7 @@
 """What the opt-in uncertainty observations cost per step, and what each acquisition agent costs per
 episode next to bounce, on the same episodes, in one run.
 
-    nice -n 10 .venv/bin/python benchmarks/costs/acquisition.py [--steps 64] [--seeds 0] [--rounds 1]
+    nice -n 10 .venv/bin/python benchmarks/costs/acquisition.py [--steps 64] [--seeds 0] [--rounds 1] [--tables 1,2]
 
 One process, one torch thread (as every episode computes); CPU seconds of this process (the env's
 component timer is pointed at the process clock). Episodes are train episodes of FixedSteps-v0
@@ -81,6 +81,7 @@ def main() -> None:
     p.add_argument("--seeds", default="0", help="train episode seeds, comma-separated (default 0)")
     p.add_argument("--rounds", type=int, default=1, help="repetitions (medians are printed; default 1)")
     p.add_argument("--agents", default=",".join(AGENTS), help="agents of table 2, bounce first")
+    p.add_argument("--tables", default="1,2", help="which tables to measure (default 1,2)")
     args = p.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
 
@@ -92,21 +93,29 @@ def main() -> None:
     for seed in seeds:  # the houses, loaded once (a warm worker keeps its house), and the first render
         evl.make(args.task, max_steps=args.steps).reset(seed=seed, options={"split": "train"})
 
+    if "1" in args.tables.split(","):
+        keys_table(args.task, seeds, args.steps, args.rounds)
+    if "2" in args.tables.split(","):
+        agents_table(args.task, seeds, args.steps, args.rounds, args.agents.split(","))
+
+
+def keys_table(task: str, seeds: list[int], steps: int, rounds: int) -> None:
+    """Table 1: bounce's episodes with and without the uncertainty keys."""
     configs = {"declared": frozenset(), "+uncertainty": frozenset({"uncertainty"}),
                "+uncertainty+bald": frozenset({"uncertainty", "bald"})}  # fmt: skip
     per_step: dict[str, list[float]] = {c: [] for c in configs}
     parts: dict[str, list[float]] = {c: [] for c in configs}
     reference: dict[int, Any] = {}
-    for _ in range(args.rounds):
+    for _ in range(rounds):
         for seed in seeds:
             for name, extra in configs.items():
-                x = run_episode(args.task, "bounce", seed, args.steps, extra)
-                per_step[name].append(x["timing"]["episode"] / args.steps * 1000)
-                parts[name].append(x["timing"]["uncertainty"] / args.steps * 1000)
+                x = run_episode(task, "bounce", seed, steps, extra)
+                per_step[name].append(x["timing"]["episode"] / steps * 1000)
+                parts[name].append(x["timing"]["uncertainty"] / steps * 1000)
                 same = (x["actions"], x["curve"], x["metrics"])
                 if reference.setdefault(seed, same) != same:
                     raise SystemExit(f"seed {seed}: {name} changed the episode (it must not)")
-    print(f"1. bounce, {args.task} train seeds {seeds}, {args.steps} steps, {args.rounds} round(s): "
+    print(f"1. bounce, {task} train seeds {seeds}, {steps} steps, {rounds} round(s): "
           "CPU ms per step (medians); the episodes were identical")  # fmt: skip
     base = statistics.median(per_step["declared"])
     for name in configs:
@@ -114,14 +123,16 @@ def main() -> None:
         print(f"   {name:20} {m:8.1f} ms/step  (the maps' pass {statistics.median(parts[name]):6.1f} ms; "
               f"{m / base:5.2f}x)")  # fmt: skip
 
-    agents = args.agents.split(",")
+
+def agents_table(task: str, seeds: list[int], steps: int, rounds: int, agents: list[str]) -> None:
+    """Table 2: each agent's CPU seconds per episode, on the same episodes."""
     rows: dict[str, list[dict[str, Any]]] = {a: [] for a in agents}
-    for _ in range(args.rounds):
+    for _ in range(rounds):
         for seed in seeds:
             for a in agents:
-                rows[a].append(run_episode(args.task, a, seed, args.steps))
+                rows[a].append(run_episode(task, a, seed, steps))
                 print(f"   {a} seed {seed}: {rows[a][-1]['timing']['episode']:.1f} s CPU", flush=True)
-    print(f"\n2. CPU seconds per {args.steps}-step episode (medians over {len(seeds) * args.rounds})")
+    print(f"\n2. CPU seconds per {steps}-step episode (medians over {len(seeds) * rounds})")
     print(
         f"{'agent':24} "
         + " ".join(f"{c:>8}" for c in (*COMPONENTS, "episode"))

@@ -13,7 +13,8 @@ An agent is any object with these members (a ``typing.Protocol``, so no base cla
 
 ``observation_keys`` (optional) names the observation keys the agent reads; the environment then
 sends only those and computes S_t (``segmentation``, a network forward pass per step) only when
-asked for. Without it the agent gets every key. The results are the same either way.
+asked for. Without it the agent gets every key but the opt-in ones (``uncertainty``, ``bald``: only
+for agents that name them). The results are the same either way.
 
 ``reset`` must clear all state of the previous episode: episodes run in any order, on any worker.
 ``info["seed"]`` is the episode's seed (also applied to ``random``, ``numpy.random`` and ``torch``
