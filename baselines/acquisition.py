@@ -39,8 +39,16 @@ import numpy as np
 from evl_bench.actions import ANNOTATE, COLLECT
 from evl_bench.perception.propagation import unknown_fraction
 
-#: Annotate at a score >= this (benchmarks/analyses/acquisition_thresholds.py, train houses only).
-THRESHOLDS: dict[str, float] = {}
+#: Annotate at a score >= this: chosen by benchmarks/analyses/acquisition_thresholds.py on FixedSteps-v0
+#: train seeds 0 and 2 (512 steps of bounce; the logs: benchmarks/analyses/logs/), each the candidate
+#: closest to 0.1009 Annotates per step among the distinct logged values (464, 464, 464, 512, 359).
+THRESHOLDS: dict[str, float] = {
+    "entropy": 0.3925650920294146,
+    "least-confidence": 0.1441961089076358,
+    "margin": 0.25517123822282883,
+    "bald": 0.5517397817254235,
+    "coreset": 0.15219936975415174,
+}
 #: Collect at >= this unknown fraction of P_t, once per annotation cycle (the threshold rule's).
 COLLECT_AT = 0.30
 #: Side of the block grid of the coreset descriptor.

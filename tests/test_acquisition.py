@@ -252,33 +252,34 @@ def test_observation_space_is_unchanged_without_the_keys() -> None:
     assert {"uncertainty", "bald"} <= OBSERVATION_KEYS
 
 
-def run_env(keys: frozenset[str], episode: int = 0) -> tuple[list[int], dict, list[dict]]:
-    """Bounce's actions, the summary and the observations of one tiny val episode with ``keys``."""
+#: Moves, Annotates and a Collect (tests/test_env_observation_keys.py): the network trains.
+ACTIONS = [0, 5, 3, 0, 6, 4, 1, 0, 5, 2, 0, 3]
+
+
+def run_env(keys: frozenset[str]) -> tuple[dict, list[dict]]:
+    """The summary and the observations of tiny val episode 0 with ``ACTIONS`` and ``keys``."""
     import evl_bench.env as evl
 
-    agent = BounceAgent(seed=0)
     env = evl.make(TINY, observation_keys=keys)
-    o, info = env.reset(options={"split": "val", "episode": episode})
-    agent.reset(o, {**info, "seed": 1})
-    actions, seen, done = [], [o], False
-    while not done:
-        actions.append(agent.act(o))
-        o, _, terminated, truncated, info = env.step(actions[-1])
+    o, _ = env.reset(options={"split": "val", "episode": 0})
+    seen = [o]
+    for a in ACTIONS:
+        o, _, terminated, truncated, info = env.step(a)
         assert env.observation_space.contains(o)
         seen.append(o)
-        done = terminated or truncated
+    assert terminated or truncated
     env.close()
-    return actions, dataclasses.asdict(info["episode_summary"]), seen
+    return dataclasses.asdict(info["episode_summary"]), seen
 
 
 @pytest.mark.render
 def test_an_episode_is_the_same_step_for_step_with_the_keys() -> None:
-    base = BounceAgent().observation_keys | {"segmentation"}
-    a0, s0, o0 = run_env(base)
-    a1, s1, o1 = run_env(base | {"uncertainty", "bald"})
-    assert a0 == a1 and len(o0) == len(o1) == 13
-    for k in ("metrics", "curve", "poses", "n_annotations", "n_collects", "total_reward", "annotated_steps"):
-        assert s0[k] == s1[k], k
+    base = frozenset({"propagated", "collided", "segmentation"})
+    s0, o0 = run_env(base)
+    s1, o1 = run_env(base | {"uncertainty", "bald"})
+    assert s0["n_annotations"] == 2 and s0["n_collects"] == 1 and len(o0) == len(o1) == 13
+    assert {k: v for k, v in s0.items() if k != "timing"} == {k: v for k, v in s1.items() if k != "timing"}
+    assert s1["timing"]["uncertainty"] > 0 and "predict" not in s1["timing"]  # S_t from the same pass
     for x, y in zip(o0, o1, strict=True):
         assert set(y) == set(x) | {"uncertainty", "bald"}
         assert all(np.array_equal(x[k], y[k]) for k in x)  # S_t from the same pass: the same labels

@@ -6,6 +6,7 @@ import copy
 import math
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -14,6 +15,9 @@ import torch.nn.functional as F
 from evl_bench.perception.network import SegNet, images_to_tensor, resolve_device
 from evl_bench.perception.presets import PerceptionPreset, get_preset
 from evl_bench.taxonomy import UNKNOWN
+
+if TYPE_CHECKING:
+    from evl_bench.perception.uncertainty import ViewOutputs
 
 
 @dataclass(frozen=True)
@@ -197,7 +201,9 @@ class OnlineSegmenter:
         self.net.load_state_dict(weights)
         self.optimizer.load_state_dict(optimizer)
 
-    def view_outputs(self, image: np.ndarray, uncertainty: bool = False, bald_seed: int | None = None):
+    def view_outputs(
+        self, image: np.ndarray, uncertainty: bool = False, bald_seed: int | None = None
+    ) -> ViewOutputs:
         """S_t of one uint8 (H, W, 3) image (the floats of ``predict``) and, from the same forward pass,
         its softmax uncertainty maps and (``bald_seed``: the seed of the test-time dropout masks) its
         BALD map: an ``evl_bench.perception.uncertainty.ViewOutputs``."""
