@@ -297,7 +297,7 @@ def test_one_sandboxed_tiny_episode(agent: str, tmp_path: Path) -> None:
                             progress=False))  # fmt: skip
     assert summary.n_ok == 1 and summary.n_error == 0
     (d,) = list(iter_records(summary.path))
-    assert d["agent"] == agent and d["status"] == "ok" and d["isolation"] == "sandbox"
+    assert d["agent"] == agent and d["status"] == "ok" and d["isolation"]["mode"] == "bwrap"
     assert d["n_steps"] == 12 and len(d["actions"]) == 12
 
 

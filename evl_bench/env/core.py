@@ -296,8 +296,9 @@ def body_observation(
     body = ep.bodies[i]
     if not keys & OPT_IN_KEYS:
         return observation_of(body, ep.predict, ep.timed, privileged, feature_extractor, keys)
-    obs = observation_of(body, ep.predict, ep.timed, privileged, feature_extractor, keys - OPT_IN_KEYS - {"segmentation"})  # fmt: skip
-    obs.update(ep.view_outputs(i, keys & (OPT_IN_KEYS | {"segmentation"})))  # S_t and the maps: one pass
+    network_keys = keys & (OPT_IN_KEYS | {"segmentation"})  # S_t and the maps, from one forward pass
+    obs = observation_of(body, ep.predict, ep.timed, privileged, feature_extractor, keys - network_keys)
+    obs.update(ep.view_outputs(i, network_keys))
     return obs
 
 
@@ -309,16 +310,17 @@ def observation_of(
     feature_extractor: Callable[[np.ndarray], np.ndarray] | None,
     keys: frozenset[str] = DEFAULT_OBSERVATION_KEYS,
 ) -> dict[str, Any]:
-    """A body's observation, ``keys`` only (the opt-in uncertainty keys: ``body_observation``); ``predict`` gives S_t from the RGB image (the episode's
-    network, or the explore env's all-unknown map), ``timed`` times the feature extractor."""
-    obs: dict[str, Any] = {}
-    if "image" in keys:
-        obs["image"] = body.frame.rgb.copy()
+    """A body's observation, ``keys`` only; ``predict`` gives S_t from the RGB image (the episode's
+    network, or the explore env's all-unknown map), ``timed`` times the feature extractor. The opt-in
+    uncertainty keys need the episode's network: ``body_observation`` adds them."""
     if keys & OPT_IN_KEYS:
         raise ValueError(
             f"the observation keys {sorted(keys & OPT_IN_KEYS)} need the task's segmentation network: "
             "leave them out here"
         )
+    obs: dict[str, Any] = {}
+    if "image" in keys:
+        obs["image"] = body.frame.rgb.copy()
     if "segmentation" in keys:
         obs["segmentation"] = predict(body.frame.rgb)
     if "propagated" in keys:
