@@ -61,7 +61,7 @@ def test_observation_keys_are_optional_and_checked():
     bad.observation_keys = frozenset({"image", "ground_truth"})
     assert agent_problems(bad) == [
         "observation_keys has unknown entries ['ground_truth']; allowed: "
-        "['collided', 'depth', 'features', 'image', 'pose', 'propagated', 'segmentation']"
+        "['bald', 'collided', 'depth', 'features', 'image', 'pose', 'propagated', 'segmentation', 'uncertainty']"
     ]
 
 
