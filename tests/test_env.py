@@ -104,7 +104,7 @@ def test_fixed_steps_ends_exactly_at_max_steps(env):
     n = env.unwrapped.task.max_steps
     for i in range(n):
         _, r, term, trunc, info = env.step(ROTATE_LEFT)
-        assert term == (i == n - 1) and not trunc
+        assert trunc == (i == n - 1) and not term  # a fixed number of steps is a time limit
     s = info["episode_summary"]
     assert s.n_steps == n and info["reward_terms"]["final"] == pytest.approx(
         s.metrics["miou_top10"] - env.unwrapped.episode.miou0
@@ -134,8 +134,10 @@ def test_fixed_budget_is_truncated_at_the_action_cap():
 
 def test_invalid_action_is_a_clear_error(env):
     env.reset(options={"split": "val", "episode": 0})
-    for bad in (7, -1, 2.5, "MoveForward", True):
-        with pytest.raises(ValueError, match="invalid action"):
+    for bad in (7, -1, 2.5, "MoveForward", np.array([1]), np.uint64(1)):
+        with pytest.raises(
+            ValueError, match=r"invalid action .*not in the action space Discrete\(7\).*0 MoveForward"
+        ):
             env.step(bad)
 
 

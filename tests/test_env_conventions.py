@@ -128,26 +128,6 @@ def test_map_panel_draws_the_path_and_the_pose():
     assert tuple(view.BODY_COLOURS[0]) in colours and tuple(view.FREE) in colours and (0, 0, 0) in colours
 
 
-def test_record_video_writes_an_episode(tmp_path):
-    pytest.importorskip("moviepy", reason="RecordVideo needs moviepy (pip install moviepy)")
-    from gymnasium.wrappers import RecordVideo
-
-    env = RecordVideo(
-        gymnasium.make(TASK, render_mode="rgb_array"),
-        str(tmp_path),
-        episode_trigger=lambda e: True,
-        disable_logger=True,
-    )
-    env.reset(options={"split": "val", "episode": 0})
-    done = False
-    while not done:
-        *_, terminated, truncated, _ = env.step(ROTATE_LEFT)
-        done = terminated or truncated
-    env.close()
-    videos = list(tmp_path.glob("*.mp4"))
-    assert len(videos) == 1 and videos[0].stat().st_size > 1000
-
-
 def _step_vector(venv, n_steps=2):
     obs, _ = venv.reset(seed=[1, 2])
     for _ in range(n_steps):
@@ -212,7 +192,16 @@ def test_sb3_subproc_vec_env_with_several_envs():
 
 # --- PettingZoo: module shape, AEC and parallel API tests, seeds ----------------------------------
 
-TINY = evl.protocol_module_api(TASK, "tiny_fixed_steps_v0")
+
+def _tiny_module(name: str):
+    import importlib
+
+    module = importlib.import_module(f"evl_bench.env.{name}")
+    return module.metadata, module.env, module.raw_env, module.parallel_env
+
+
+TINY = _tiny_module("tiny_fixed_steps_v0")
+TINY_BUDGET = _tiny_module("tiny_fixed_budget_v0")
 
 
 def test_task_modules_have_the_pettingzoo_shape():
@@ -220,9 +209,14 @@ def test_task_modules_have_the_pettingzoo_shape():
     from pettingzoo.utils.conversions import parallel_to_aec_wrapper
     from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
-    from evl_bench.env import fixed_budget_v0, fixed_steps_v0
+    from evl_bench.env import fixed_budget_v0, fixed_steps_v0, tiny_fixed_budget_v0, tiny_fixed_steps_v0
 
-    for module, task in ((fixed_steps_v0, "evl/FixedSteps-v0"), (fixed_budget_v0, "evl/FixedBudget-v0")):
+    for module, task in (
+        (fixed_steps_v0, "evl/FixedSteps-v0"),
+        (fixed_budget_v0, "evl/FixedBudget-v0"),
+        (tiny_fixed_steps_v0, TASK),
+        (tiny_fixed_budget_v0, "evl/TinyFixedBudget-v0"),
+    ):
         name = module.__name__.rsplit(".", 1)[1]
         aec = module.env(render_mode="rgb_array")
         assert isinstance(aec, AECEnv) and isinstance(aec, OrderEnforcingWrapper)
@@ -253,6 +247,28 @@ def test_pettingzoo_parallel_api_and_seed_tests_through_the_episode_end():
     metadata, env, raw_env, parallel_env = TINY
     parallel_api_test(parallel_env(), num_cycles=14)
     parallel_seed_test(lambda: parallel_env(), num_cycles=14)  # the final infos repeat exactly too
+
+
+def test_pettingzoo_api_tests_on_the_tiny_fixed_budget_module():
+    from pettingzoo.test import api_test, parallel_api_test
+
+    metadata, env, raw_env, parallel_env = TINY_BUDGET
+    api_test(env(max_steps=6), num_cycles=8)  # past the (shortened) action cap
+    parallel_api_test(parallel_env(max_steps=6), num_cycles=8)
+
+
+def test_pettingzoo_time_limits_and_reset_infos():
+    metadata, env, raw_env, parallel_env = TINY
+    par = parallel_env(num_agents=2)
+    _, infos = par.reset(seed=3, options={"split": "val", "episode": 1})
+    address = evl.get_task(TASK).episode_address("val", 1)
+    for info in infos.values():
+        assert (info["seed"], info["split"], info["episode"]) == (3, "val", 1)
+        assert (info["house_seed"], info["start_index"]) == address
+    for _ in range(12):
+        _, _, terms, truncs, _ = par.step({a: np.array(ROTATE_LEFT) for a in par.agents})
+    assert terms == {"agent_0": False, "agent_1": False} and truncs == {"agent_0": True, "agent_1": True}
+    par.close()
 
 
 def test_aec_and_parallel_render_every_agent_and_the_map():

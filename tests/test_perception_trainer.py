@@ -57,7 +57,7 @@ def test_presets():
         8,
     )
     assert (p.lr, p.momentum, p.weight_decay) == (0.01, 0.9, 1e-5)
-    assert set(PRESETS) == {"paper", "cpu", "rl-train", "tiny"} and TINY.image_size == 32
+    assert set(PRESETS) == {"paper", "cpu", "rl-train", "tiny", "tiny-48"} and TINY.image_size == 32
     with pytest.raises(KeyError, match="valid: cpu, paper, rl-train, tiny"):
         get_preset("gpu")
     with pytest.raises(ValueError, match="crop_fraction"):

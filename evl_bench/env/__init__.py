@@ -29,14 +29,17 @@ __all__ = [
 
 def make(task_id: str, privileged: frozenset[str] | set[str] | tuple[str, ...] = frozenset(), **kwargs: Any):
     """The single-agent env of a registered task (unknown ids raise KeyError listing the known ones),
-    unwrapped, with its Gymnasium ``spec`` (the registered one with these arguments)."""
+    unwrapped, with its Gymnasium ``spec`` (the registered one with these arguments; its
+    ``max_episode_steps`` is the env's ``max_steps``, a ``max_steps`` override included)."""
     from evl_bench.env.core import EVALEnv
 
     env = EVALEnv(get_task(task_id), privileged=frozenset(privileged), **kwargs)
     spec = gymnasium.spec(task_id)
     public = {k: v for k, v in kwargs.items() if k != "challenge"}  # a round's secret stays out of the spec
     env.spec = dataclasses.replace(
-        spec, kwargs={**spec.kwargs, **({"privileged": sorted(privileged)} if privileged else {}), **public}
+        spec,
+        kwargs={**spec.kwargs, **({"privileged": sorted(privileged)} if privileged else {}), **public},
+        max_episode_steps=env.task.max_steps,
     )
     return env
 
@@ -49,9 +52,17 @@ def make_parallel(task_id: str, num_agents: int = 2, **kwargs: Any):
 
 
 def _register_all() -> None:
+    """Every task, with its ``max_steps`` as ``max_episode_steps``: the step at which the env truncates
+    its episodes itself (a fixed_steps episode's end, a fixed_budget episode's action cap), where
+    ``gymnasium.make``'s ``TimeLimit`` truncates too."""
     for task_id in list_tasks():
         if task_id not in gymnasium.registry:
-            gymnasium.register(id=task_id, entry_point="evl_bench.env.core:EVALEnv", kwargs={"task": task_id})
+            gymnasium.register(
+                id=task_id,
+                entry_point="evl_bench.env.core:EVALEnv",
+                kwargs={"task": task_id},
+                max_episode_steps=get_task(task_id).max_steps,
+            )
 
 
 _register_all()

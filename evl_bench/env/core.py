@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -74,6 +74,45 @@ def privileged_reset_info(privileged: frozenset[str], start: Pose2D, nav: NavGri
     return info
 
 
+def space_action(space: spaces.Discrete, action: object) -> int:
+    """The action as a Python int when ``space.contains(action)`` (a Python int, bools included, a
+    numpy integer scalar or 0-d integer array that casts to the space's dtype, in range), else a
+    one-line ValueError naming the valid actions. The Gymnasium API's rule; the agent wire keeps its
+    own stricter one (``evl_bench.actions.check_action``: JSON integers only)."""
+    if not space.contains(action):
+        names = ", ".join(f"{i} {n}" for i, n in enumerate(ACTIONS))
+        raise ValueError(
+            f"invalid action {_short_repr(action)} (not in the action space {space}): pass an int, a numpy "
+            f"integer or a 0-d integer array in 0..{NUM_ACTIONS - 1} ({names})"
+        )
+    as_np = np.dtype(space.dtype).type(action) if isinstance(action, int) else action  # as contains reads it
+    return check_action(int(cast("np.integer[Any] | np.ndarray", as_np)))
+
+
+def _short_repr(value: object) -> str:
+    try:
+        text = repr(value)
+    except Exception:  # a hostile repr must not replace the error
+        text = f"<{type(value).__name__}>"
+    text = " ".join(text.split())
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def address_info(
+    seed: int | None, split: str, episode: int | None, house_seed: int, start_index: int, hidden: bool
+) -> dict[str, Any]:
+    """The reset info's episode address: the reset's ``seed``, the ``split`` and ``episode`` asked for
+    (None: a random training episode) and the ``house_seed`` and ``start_index`` they resolve to, both
+    None on a challenge round's hidden split (its houses and starts are the round's secret)."""
+    return {
+        "seed": seed,
+        "split": split,
+        "episode": episode,
+        "house_seed": None if hidden else house_seed,
+        "start_index": None if hidden else start_index,
+    }
+
+
 def check_observation_keys(keys: Iterable[str] | None) -> frozenset[str]:
     """The keys an agent asked for (None: all), or ValueError naming the unknown ones."""
     if keys is None:
@@ -140,7 +179,11 @@ class EVALEnv(gym.Env):
 
     Reset with ``options={"split": "val", "episode": i}`` for an evaluation episode (fully determined
     by the task, split and index), or with ``seed=s`` (split "train" by default) for a random
-    training episode.
+    training episode. The reset info gives the episode's address (``seed``, ``split``, ``episode``,
+    ``house_seed``, ``start_index``; see ``address_info``). An episode ends truncated at ``max_steps``
+    (a time limit: the end of a fixed_steps episode, the action cap of a fixed_budget one) or
+    terminated when a fixed_budget task's annotations are spent. ``step`` takes exactly the actions
+    ``action_space.contains`` accepts.
 
     Args:
         task: a TaskSpec or a registered task id (see ``evl_bench.env.list_tasks()``).
@@ -155,7 +198,8 @@ class EVALEnv(gym.Env):
             nothing else changes (the network's training does not depend on S_t).
         challenge: the hidden episodes of a challenge round (``evl_bench.challenge.rounds.Round`` with
             its secret): ``reset(options={"split": challenge.split, "episode": i})`` runs them. The
-            reset info is the same as on a public split: nothing in it names the house or the start.
+            reset info has the same keys as on a public split, but nothing in it names the house or
+            the start (its ``house_seed`` and ``start_index`` are None).
         overrides: TaskSpec fields to change (e.g. max_steps=32); the spec hash changes with them.
     """
 
@@ -199,12 +243,14 @@ class EVALEnv(gym.Env):
         ep = self.episode
         ep.start(options.get("split", "train"), options.get("episode"), self.np_random)
         self._started = True
+        seed = seed if seed is not None else self.np_random_seed  # Gymnasium drew one if none was given
         info: dict[str, Any] = {
             "camera": camera_info(self.camera),
             "reference_radius_m": self.task.reference_radius_m,
             "max_steps": self.task.max_steps,
             "max_annotations": self.task.max_annotations,
             **ep.body_info(0, with_scores=False),  # the reference views stay hidden
+            **address_info(seed, ep.split, ep.episode, ep.house_seed, ep.start_index, ep.hidden),
         }
         info.update(privileged_reset_info(self.privileged, ep.bodies[0].pose, ep.house.nav))
         return self._observation(), info
@@ -212,7 +258,7 @@ class EVALEnv(gym.Env):
     def step(self, action):
         if not self._started:
             raise RuntimeError("call reset() before step()")
-        action = check_action(action)
+        action = space_action(self.action_space, action)
         ep = self.episode
         terms = ep.act(0, action)
         terminated, truncated, terms["final"] = ep.tick()

@@ -154,6 +154,14 @@ def exploration_term(task: TaskSpec, body: Body, bodies: list[Body]) -> float:
     return R.exploration_reward(body.pose.xy, visited, rw.a, rw.b, rw.bandwidth_m)
 
 
+def episode_end(t: int, n_annotations: int, task: TaskSpec) -> tuple[bool, bool]:
+    """(terminated, truncated) after step ``t``: terminated once a fixed_budget task's annotations are
+    spent, else truncated at ``max_steps`` (a time limit); never both."""
+    budget = task.max_annotations
+    terminated = budget is not None and n_annotations >= budget
+    return terminated, not terminated and t >= task.max_steps
+
+
 class Episode:
     def __init__(
         self,
@@ -168,6 +176,11 @@ class Episode:
         self._segmenter: OnlineSegmenter | None = None
         self.exploration_reward = True
         self.world: HouseWorld | None = None
+
+    @property
+    def hidden(self) -> bool:
+        """The running episode is one of a challenge round's hidden episodes."""
+        return self.challenge is not None and self.episode is not None and self.split == self.challenge.split
 
     @property
     def house(self) -> HouseWorld:
@@ -274,14 +287,16 @@ class Episode:
         return terms
 
     def tick(self) -> tuple[bool, bool, float]:
-        """Advance time by one step after every body acted: (terminated, truncated, final reward)."""
+        """Advance time by one step after every body acted: (terminated, truncated, final reward).
+
+        As Gymnasium defines them: reaching ``max_steps`` is a time limit, so it truncates (the end
+        of a fixed_steps episode, the action cap of a fixed_budget one); spending a fixed_budget
+        task's last annotation is the task's terminal condition. Both end the episode alike."""
         self.t += 1
         for b in self.bodies:
             b.visited.append(b.pose.xy)
             b.poses.append(b.pose.to_list())
-        budget = self.task.max_annotations
-        terminated = self.t >= self.task.max_steps if budget is None else self.n_annotations >= budget
-        truncated = budget is not None and not terminated and self.t >= self.task.max_steps
+        terminated, truncated = episode_end(self.t, self.n_annotations, self.task)
         if self.t % self.task.checkpoint_every == 0 and self.curve[-1]["step"] != self.t:
             self.curve.append(self._curve_point())  # exact: the network only changes at perception actions
         final = 0.0

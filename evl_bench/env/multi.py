@@ -17,8 +17,16 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from evl_bench.actions import NUM_ACTIONS, check_action
-from evl_bench.env.core import RENDER_FPS, RENDER_MODES, body_observation, episode_map, observation_space
+from evl_bench.actions import NUM_ACTIONS
+from evl_bench.env.core import (
+    RENDER_FPS,
+    RENDER_MODES,
+    address_info,
+    body_observation,
+    episode_map,
+    observation_space,
+    space_action,
+)
 from evl_bench.env.episode import Episode
 from evl_bench.env.tasks import TaskSpec, get_task
 from evl_bench.env.view import side_by_side
@@ -56,6 +64,7 @@ class EVALParallelEnv(ParallelEnv):
         self._obs_space = observation_space(self.camera, self.privileged, feature_extractor)
         self._act_space = spaces.Discrete(NUM_ACTIONS)
         self.episode = Episode(self.task, preset, self.camera, device)
+        self._seed: int | None = None  # the seed of ``_rng``: the reset info's ``seed``
         self._rng = np.random.default_rng()
 
     @property
@@ -70,8 +79,9 @@ class EVALParallelEnv(ParallelEnv):
         return self._act_space
 
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None):
-        if seed is not None:
-            self._rng = np.random.default_rng(seed)
+        if seed is not None or self._seed is None:  # unseeded at first: a seed from the OS, as Gymnasium's
+            self._seed = int(np.random.SeedSequence().entropy) if seed is None else int(seed)
+            self._rng = np.random.default_rng(self._seed)
         options = dict(options or {})
         self.agents = list(self.possible_agents)
         ep = self.episode
@@ -82,7 +92,8 @@ class EVALParallelEnv(ParallelEnv):
             a: body_observation(ep, i, self.privileged, self.feature_extractor)
             for i, a in enumerate(self.agents)
         }
-        infos = {a: ep.body_info(i, with_scores=False) for i, a in enumerate(self.agents)}
+        address = address_info(self._seed, ep.split, ep.episode, ep.house_seed, ep.start_index, ep.hidden)
+        infos = {a: {**ep.body_info(i, with_scores=False), **address} for i, a in enumerate(self.agents)}
         return obs, infos
 
     def render(self) -> np.ndarray | None:
@@ -105,7 +116,7 @@ class EVALParallelEnv(ParallelEnv):
         if missing:
             raise ValueError(f"no action for {missing}")
         ep = self.episode
-        terms = {a: ep.act(i, check_action(actions[a])) for i, a in enumerate(self.agents)}
+        terms = {a: ep.act(i, space_action(self._act_space, actions[a])) for i, a in enumerate(self.agents)}
         terminated, truncated, final = ep.tick()
         rewards = {}
         for a in self.agents:

@@ -71,6 +71,9 @@ PRESETS: dict[str, PerceptionPreset] = {
     "rl-train": PerceptionPreset(name="rl-train", image_size=64, widths=(32, 64, 128), max_iters=20),
     # For tests only.
     "tiny": PerceptionPreset(name="tiny", image_size=32, widths=(8, 16, 32), max_iters=20),
+    # For tests only: the tiny preset with 48x48 views, which Stable-Baselines3's image CNN (NatureCNN,
+    # 36 px at least) takes.
+    "tiny-48": PerceptionPreset(name="tiny-48", image_size=48, widths=(8, 16, 32), max_iters=20),
 }
 
 
