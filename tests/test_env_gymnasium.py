@@ -53,14 +53,14 @@ def test_step_takes_exactly_what_the_action_space_contains(action):
         )
     else:
         with pytest.raises(
-            ValueError, match=r"^invalid action .* not in the action space Discrete\(7\).*6 Collect\)$"
+            ValueError, match=r"^invalid action .* \(not in the action space Discrete\(7\)\): .*6 Collect\)$"
         ):
             space_action(space, action)
 
 
 def test_the_wire_stays_strict_where_the_env_follows_the_space():
     space = spaces.Discrete(NUM_ACTIONS)
-    for action in (np.array(4), True, np.uint8(4)):
+    for action in (np.array(4), True, np.array(4, dtype=np.int32)):
         assert space.contains(action)
         with pytest.raises(ValueError, match="invalid action"):
             check_action(action)  # what an agent's reply over the wire must be: an int
@@ -249,6 +249,7 @@ def test_gymnasium_and_sb3_check_env_pass_on_the_tiny_tasks(task_id):
 
 
 @pytest.mark.render
+@pytest.mark.slow  # 2.6 CPU-minutes (10 min wall on a loaded 2-core machine)
 def test_the_sb3_ppo_example_trains_and_predicts():
     """docs/examples/sb3_ppo_tiny.py with 32 training steps (one PPO rollout and update)."""
     script = ROOT / "docs" / "examples" / "sb3_ppo_tiny.py"

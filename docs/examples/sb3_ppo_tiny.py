@@ -1,8 +1,8 @@
 """Train Stable-Baselines3's PPO on the tiny SB3-sized task, then run the trained policy in a plain
 Gymnasium loop on a val episode.
 
-.venv/bin/python docs/examples/sb3_ppo_tiny.py        # 256 training steps: about a minute on 2 cores
-.venv/bin/python docs/examples/sb3_ppo_tiny.py 64     # fewer steps
+.venv/bin/python docs/examples/sb3_ppo_tiny.py        # 256 training steps (8 PPO updates)
+.venv/bin/python docs/examples/sb3_ppo_tiny.py 32     # one rollout and update: 2.6 CPU-minutes
 
 ``evl/TinySB3FixedSteps-v0`` has 48x48 images, which SB3's image CNN (NatureCNN, 36 px at least)
 takes; ``MultiInputPolicy`` runs it on ``image`` and flattens the label maps and the bump sensor.

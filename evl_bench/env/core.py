@@ -258,7 +258,7 @@ class EVALEnv(gym.Env):
     def step(self, action):
         if not self._started:
             raise RuntimeError("call reset() before step()")
-        action = space_action(self.action_space, action)
+        action = space_action(cast("spaces.Discrete", self.action_space), action)
         ep = self.episode
         terms = ep.act(0, action)
         terminated, truncated, terms["final"] = ep.tick()

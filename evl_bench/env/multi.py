@@ -34,6 +34,13 @@ from evl_bench.perception.presets import get_preset
 from evl_bench.world.geometry import CameraConfig
 
 
+def _fresh_seed() -> int:
+    """A seed from the OS's entropy (what Gymnasium seeds an unseeded env with)."""
+    entropy = np.random.SeedSequence().entropy
+    assert isinstance(entropy, int)
+    return entropy
+
+
 class EVALParallelEnv(ParallelEnv):
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": RENDER_FPS, "name": "evl_parallel_v0"}
 
@@ -80,7 +87,7 @@ class EVALParallelEnv(ParallelEnv):
 
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None):
         if seed is not None or self._seed is None:  # unseeded at first: a seed from the OS, as Gymnasium's
-            self._seed = int(np.random.SeedSequence().entropy) if seed is None else int(seed)
+            self._seed = int(seed) if seed is not None else _fresh_seed()
             self._rng = np.random.default_rng(self._seed)
         options = dict(options or {})
         self.agents = list(self.possible_agents)
