@@ -2,7 +2,7 @@
 Gymnasium loop on a val episode.
 
 .venv/bin/python docs/examples/sb3_ppo_tiny.py        # 256 training steps (8 PPO updates)
-.venv/bin/python docs/examples/sb3_ppo_tiny.py 32     # one rollout and update: 2.6 CPU-minutes
+.venv/bin/python docs/examples/sb3_ppo_tiny.py 32     # one rollout and update: about 2 minutes on 2 cores
 
 ``evl/TinySB3FixedSteps-v0`` has 48x48 images, which SB3's image CNN (NatureCNN, 36 px at least)
 takes; ``MultiInputPolicy`` runs it on ``image`` and flattens the label maps and the bump sensor.
