@@ -169,6 +169,17 @@ class EpisodeStats(gym.Wrapper):
         return obs, reward, terminated, truncated, info
 
 
+class HorizonEnds(gym.Wrapper):
+    """Training only: the task's step limit ends a training episode as a terminal state, with no value
+    bootstrapped past it. The task's score is taken at that step and nothing follows it, and every
+    exported policy here was trained so; the task env itself reports the same step as Gymnasium's
+    truncation (a time limit), which SB3 would bootstrap on."""
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return obs, reward, bool(terminated or truncated), False, info
+
+
 class AnnotationCost(gym.Wrapper):
     """Training only: each Annotate costs ``eps`` in place of the task's ``eps_ann`` (eq. 2's penalty).
     The reward and ``info["reward_terms"]["annotation_penalty"]`` say so; every other term is the env's
@@ -219,7 +230,8 @@ def backbone_path(cfg: TrainConfig) -> Path:
 
 
 def build_env(cfg: TrainConfig) -> gym.Env:
-    """One training env: task env (with F_t when the variant has phi_res) -> Annotate's training cost
+    """One training env: task env (with F_t when the variant has phi_res) -> its step limit as the
+    episode's end -> Annotate's training cost
     (``eps_ann``, if set) -> episode stats -> variant's actions -> the policy's observation keys."""
     torch.set_num_threads(cfg.torch_threads)  # also in SubprocVecEnv workers (their perception uses torch)
     variant = get_variant(cfg.variant)
@@ -234,7 +246,7 @@ def build_env(cfg: TrainConfig) -> gym.Env:
     privileged = movement_privileged(movement)
     if privileged:  # the movement policy's (the space filler's floor plan); the policy never sees it
         overrides["privileged"] = privileged
-    env = load_ref(env_factory_ref(cfg), "the env factory")(cfg.task_id, **overrides)
+    env = HorizonEnds(load_ref(env_factory_ref(cfg), "the env factory")(cfg.task_id, **overrides))
     if cfg.eps_ann is not None:
         env = AnnotationCost(env, cfg.eps_ann)
     env = EpisodeStats(env)
