@@ -23,7 +23,15 @@ from evl_bench.env.explore import ExploreEnv
 from evl_bench.env.explore import make as make_explore
 from evl_bench.loader import load_ref
 from evl_bench.rl.agent import RLAgent
-from evl_bench.rl.checkpoints import explore_tag, export_policy, load_policy, lr_text, steps_tag
+from evl_bench.rl.checkpoints import (
+    TRANSFER,
+    RunSetupError,
+    explore_tag,
+    export_policy,
+    load_policy,
+    lr_text,
+    steps_tag,
+)
 from evl_bench.rl.mover import PretrainedMover, keep_mover, policy_digest
 from evl_bench.rl.train import (
     EXPLORE_ENV_FACTORY,
@@ -42,6 +50,7 @@ from evl_bench.rl.transfer import (
     reference_observation,
     transfer_state,
 )
+from evl_bench.rl.variants import VARIANTS, get_variant, network, pretraining_for, pretraining_mismatch
 from evl_bench.taxonomy import UNKNOWN
 
 FAKE = "tests.rl_fake_env:make"
@@ -122,7 +131,7 @@ def test_transfer_keeps_the_movement_logits_and_sets_the_perception_rates(tmp_pa
 
 def test_transfer_rejects_another_network_and_other_sources(tmp_path):
     train(fake(tmp_path, "pre", variant="explore_pretrain", total_timesteps=32))
-    with pytest.raises(ValueError, match="differ in parameters|shape"):
+    with pytest.raises(ValueError, match="another network"):
         train(fake(tmp_path, "bad", variant="no_phi_res"), init_from=tmp_path / "pre")
     with pytest.raises(ValueError, match="only on its path"):  # another path than the pretraining's
         mp = "tests.test_rl:ForwardOnly"
@@ -134,6 +143,89 @@ def test_transfer_rejects_another_network_and_other_sources(tmp_path):
     state = {"action_net.weight": torch.zeros(7, 4), "action_net.bias": torch.zeros(7)}
     with pytest.raises(ValueError, match="head"):
         transfer_state(state, state, {5: 0.0, 6: 0.0})
+
+
+# -- Table 3's ablations: each starts from a pretraining of its own network, or from scratch -----------
+TABLE_3 = ("no_phi_img", "no_phi_res", "no_exploration_reward", "no_collect_no_P", "exploration_only")
+
+
+def test_each_ablation_has_its_own_networks_pretraining():
+    own = {name: pretraining_for(get_variant(name)).name for name in ("full", *TABLE_3)}
+    assert own == {
+        "full": "explore_pretrain",
+        "no_phi_img": "explore_pretrain_no_phi_img",
+        "no_phi_res": "explore_pretrain_no_phi_res",
+        "no_exploration_reward": "explore_pretrain",
+        "no_collect_no_P": "explore_pretrain_no_P",
+        "exploration_only": "explore_pretrain",
+    }
+    for name in TABLE_3:
+        target = get_variant(name)
+        for source in (v for v in VARIANTS.values() if v.explore_pretrain):
+            why = pretraining_mismatch(source, target)
+            if name == "no_exploration_reward":  # every pretraining is trained on an exploration reward
+                assert why is not None and "from scratch" in why
+            else:
+                assert (why is None) == (source.name == own[name]), (source.name, name)
+    assert network(get_variant("no_phi_img")) == (False, True, False)  # no phi_img: P_t is read by nothing
+
+
+@pytest.mark.parametrize("name", ["no_phi_img", "no_phi_res", "no_collect_no_P", "exploration_only"])
+def test_an_ablation_fine_tunes_from_its_own_pretraining(tmp_path, name):
+    pre = pretraining_for(get_variant(name)).name
+    train(fake(tmp_path, "pre", variant=pre, total_timesteps=32))
+    export_policy(tmp_path / "pre", tmp_path / "pre-export")
+    assert json.loads((tmp_path / "pre-export" / "rl_meta.json").read_text())["name"] == (
+        "rl-" + pre.replace("_", "-") + "-0k"
+    )
+    train(fake(tmp_path, "ft", variant=name, total_timesteps=32), init_from=tmp_path / "pre-export")
+    done = json.loads((tmp_path / "ft" / "rl_meta.json").read_text())["initialised_from"]
+    assert done["variant"] == pre and done["how"].startswith(TRANSFER)
+    cfg = fake(tmp_path, "ft2", variant=name)
+    model = make_model(cfg, make_vec_env(cfg))
+    init_from_export(model, tmp_path / "pre-export", cfg, tmp_path / "ft2")
+    before, after = load_policy(tmp_path / "pre-export" / "policy.zip"), model.policy
+    after.set_training_mode(False)
+    obs = reference_observation(after.observation_space)
+    np.testing.assert_allclose(head_logits(after, obs)[:NUM_MOVES], head_logits(before, obs), atol=1e-5)
+    perception = action_probabilities(after, obs)[NUM_MOVES:]
+    rates = [BOUNCE_VAL_RATES[ANNOTATE], BOUNCE_VAL_RATES[COLLECT]][: after.action_space.n - NUM_MOVES]
+    np.testing.assert_allclose(perception, rates, atol=1e-5)  # none for exploration_only: it only moves
+    export_policy(tmp_path / "ft", tmp_path / "ft-export")
+    assert json.loads((tmp_path / "ft-export" / "rl_meta.json").read_text())["name"] == (
+        f"rl-{name.replace('_', '-')}-explore0k-0k"
+    )
+
+
+def test_an_ablation_is_refused_another_networks_pretraining_before_anything_is_written(tmp_path):
+    train(fake(tmp_path, "pre", variant="explore_pretrain", total_timesteps=32))
+    for name, says in (
+        ("no_phi_img", "--variant explore_pretrain_no_phi_img"),
+        ("no_collect_no_P", "--variant explore_pretrain_no_P"),
+        ("no_exploration_reward", "from scratch"),
+    ):
+        with pytest.raises(RunSetupError, match=says):
+            train(fake(tmp_path, name, variant=name), init_from=tmp_path / "pre")
+        assert not any((tmp_path / name).iterdir())  # no rl_meta.json, no env built
+    train(fake(tmp_path, "pre-res", variant="explore_pretrain_no_phi_res", total_timesteps=32))
+    with pytest.raises(RunSetupError, match="--variant explore_pretrain\\)"):
+        train(fake(tmp_path, "eo", variant="exploration_only"), init_from=tmp_path / "pre-res")
+    run = subprocess.run(
+        [sys.executable, "-m", "evl_bench.cli", "train-rl", "--variant", "no_exploration_reward", "--scale", "tiny",
+         "--env-factory", FAKE, "--init-from", str(tmp_path / "pre"), "--out", str(tmp_path / "cli")],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert run.returncode == 2 and "from scratch" in run.stderr, run.stderr
+    assert "Traceback" not in run.stderr and len(run.stderr.strip().splitlines()) == 1
+
+
+def test_a_pretraining_of_an_ablations_network_takes_the_pretraining_flags(tmp_path):
+    run = subprocess.run(
+        [sys.executable, "-m", "evl_bench.cli", "train-rl", "--variant", "explore_pretrain_no_phi_res",
+         "--eps-ann", "0.005", "--out", str(tmp_path / "x")],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert run.returncode == 2 and "never annotates" in run.stderr and "Traceback" not in run.stderr
 
 
 # -- the frozen-movement form: learnt perception on the pretraining's own path ------------------------

@@ -170,6 +170,7 @@ def _train_rl(args: argparse.Namespace) -> None:
     from evl_bench.rl.checkpoints import RunSetupError
     from evl_bench.rl.train import SCALES, make_config, train
     from evl_bench.rl.transfer import BOUNCE_VAL_RATES
+    from evl_bench.rl.variants import get_variant
 
     keys = (
         "variant", "out_dir", "task_id", "env_factory", "env_preset", "total_timesteps", "n_envs", "n_steps",
@@ -179,11 +180,12 @@ def _train_rl(args: argparse.Namespace) -> None:
     changes = {k: getattr(args, k) for k in keys}
     if changes["out_dir"] is None:
         changes["out_dir"] = f"runs/rl/{args.variant}-{args.scale}"
+    pretraining = get_variant(args.variant).explore_pretrain
     if args.explore_reward is not None:
-        if args.variant != "explore_pretrain":
+        if not pretraining:
             args.parser.error("--explore-reward is the explore_pretrain variant's (its explore env's reward)")
         changes["env_overrides"] = {**SCALES[args.scale].env_overrides, "reward": args.explore_reward}
-    if args.eps_ann is not None and args.variant == "explore_pretrain":
+    if args.eps_ann is not None and pretraining:
         args.parser.error("--eps-ann is a perception reward's: the explore_pretrain variant never annotates")
     cfg = make_config(args.scale, **changes)
     rates = dict(BOUNCE_VAL_RATES)

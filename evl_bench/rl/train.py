@@ -67,6 +67,7 @@ from evl_bench.rl.variants import (
     Variant,
     get_variant,
     movement_privileged,
+    pretraining_mismatch,
 )
 
 
@@ -443,7 +444,8 @@ def init_from_export(
 def check_run_setup(cfg: TrainConfig, out: Path, resuming: bool, init_from: str | Path | None) -> None:
     """Before anything is written or built: a resumed run keeps its variant, reward, learning rate,
     annotation cost and movement policy; a ``learnt_perception`` run has a movement policy, and one on a pretraining's path starts
-    from that pretraining (``--init-from`` it), so that its name says what it is."""
+    from that pretraining (``--init-from`` it), so that its name says what it is; a run starts from a
+    movement pretraining of its own network only (``check_init_source``)."""
     variant = get_variant(cfg.variant)
     if variant.fixed_movement and not cfg.movement_policy:
         raise RunSetupError(
@@ -475,6 +477,18 @@ def check_run_setup(cfg: TrainConfig, out: Path, resuming: bool, init_from: str 
         raise RunSetupError(
             f"a {cfg.variant} run on a pretraining's path starts from it: add --init-from {cfg.movement_policy}"
         )
+    if not resuming and init_from is not None:
+        check_init_source(variant, Path(init_from))
+
+
+def check_init_source(variant: Variant, init_from: Path) -> None:
+    """A run starts from a movement pretraining only if that is its own network's and it keeps the
+    exploration reward (``variants.pretraining_mismatch``)."""
+    _, run = locate_checkpoint(init_from)
+    source = get_variant(json.loads((run / META_FILE).read_text())["config"]["variant"])
+    why = pretraining_mismatch(source, variant) if source.explore_pretrain and source != variant else None
+    if why:
+        raise RunSetupError(f"--init-from {init_from}: {why}")
 
 
 def _eps_flag(eps: float | None) -> str:

@@ -48,6 +48,11 @@ VARIANTS: dict[str, Variant] = {
         Variant("exploration_only", threshold_perception=True),
         Variant("learnt_perception", fixed_movement=True),
         Variant("explore_pretrain", explore_pretrain=True),
+        # The same pretraining with an ablation's network (that ablation's own first phase): a policy
+        # starts only from a pretraining of its own network (``pretraining_mismatch``).
+        Variant("explore_pretrain_no_phi_img", use_phi_img=False, explore_pretrain=True),
+        Variant("explore_pretrain_no_phi_res", use_phi_res=False, explore_pretrain=True),
+        Variant("explore_pretrain_no_P", use_propagated=False, explore_pretrain=True),
     )
 }
 
@@ -58,6 +63,37 @@ def get_variant(name: str) -> Variant:
         return VARIANTS[name]
     except KeyError:
         raise KeyError(f"unknown RL variant {name!r}; valid: {', '.join(VARIANTS)}") from None
+
+
+def network(variant: Variant) -> tuple[bool, bool, bool]:
+    """What a variant's policy network reads: (phi_img, phi_res, P_t into phi_img). Two variants with
+    the same network have the same tensors but for the head's rows (the action space)."""
+    return variant.use_phi_img, variant.use_phi_res, variant.use_phi_img and variant.use_propagated
+
+
+def pretraining_for(variant: Variant) -> Variant:
+    """The movement pretraining (``explore_pretrain``...) whose network is ``variant``'s."""
+    for v in VARIANTS.values():
+        if v.explore_pretrain and network(v) == network(variant):
+            return v
+    raise KeyError(f"no movement pretraining has the network of variant {variant.name!r}")
+
+
+def pretraining_mismatch(source: Variant, target: Variant) -> str | None:
+    """Why ``target`` may not start from the movement pretraining ``source`` (None if it may): a
+    pretraining is trained on an exploration reward, which a variant without R^exp ablates, and its
+    network must be the target's own (an ablation never borrows the weights of the inputs it lacks)."""
+    if not target.exploration_reward:
+        return (
+            f"variant {target.name!r} ablates the exploration reward, which a movement pretraining "
+            "is trained on: train it from scratch (no --init-from)"
+        )
+    if network(source) != network(target):
+        return (
+            f"it is a pretraining of another network than variant {target.name!r}'s: start it from "
+            f"its own (train-rl --variant {pretraining_for(target).name})"
+        )
+    return None
 
 
 class MovementPolicy(Protocol):
