@@ -178,6 +178,12 @@ def test_an_ablation_fine_tunes_from_its_own_pretraining(tmp_path, name):
     assert json.loads((tmp_path / "pre-export" / "rl_meta.json").read_text())["name"] == (
         "rl-" + pre.replace("_", "-") + "-0k"
     )
+    # a training state goes on without the backbone's copy: a new run takes the default backbone
+    (tmp_path / "pre-export" / "backbone.pt").unlink(missing_ok=True)
+    more = train(
+        fake(tmp_path, "pre-more", variant=pre, total_timesteps=64), init_from=tmp_path / "pre-export"
+    )
+    assert more["new_timesteps"] == 32
     train(fake(tmp_path, "ft", variant=name, total_timesteps=32), init_from=tmp_path / "pre-export")
     done = json.loads((tmp_path / "ft" / "rl_meta.json").read_text())["initialised_from"]
     assert done["variant"] == pre and done["how"].startswith(TRANSFER)
@@ -217,6 +223,27 @@ def test_an_ablation_is_refused_another_networks_pretraining_before_anything_is_
     )  # fmt: skip
     assert run.returncode == 2 and "from scratch" in run.stderr, run.stderr
     assert "Traceback" not in run.stderr and len(run.stderr.strip().splitlines()) == 1
+
+
+def test_training_stops_at_the_update_that_completes_the_episodes(tmp_path):
+    def rows(run):
+        return list(csv.DictReader((tmp_path / run / "curves.csv").open()))
+
+    # a 32-step episode per 32-step update; a checkpoint every 3 updates, but the stop keeps its own
+    cfg = fake(tmp_path, "full", total_timesteps=10_000, total_episodes=2, checkpoint_every=3)
+    assert train(cfg)["timesteps"] == 64 and len(rows("full")) == 2
+    assert (tmp_path / "full" / "checkpoints" / "step_000000064.zip").is_file()
+    resumed = train(replace(cfg, total_episodes=3), resume=True)
+    assert resumed["timesteps"] == 96 and resumed["episodes"] == 3
+    assert train(replace(cfg, total_episodes=3), resume=True)["new_timesteps"] == 0  # done already
+    # exploration_only: the threshold rule's steps are env steps inside a policy step
+    summary = train(
+        fake(tmp_path, "eo", variant="exploration_only", total_timesteps=10_000, total_episodes=2)
+    )
+    done = rows("eo")
+    assert summary["timesteps"] % 32 == 0 and 2 <= len(done) <= 3 and summary["episodes"] == len(done)
+    assert all(int(r["length"]) == 32 for r in done) and int(done[-1]["timesteps"]) <= summary["timesteps"]
+    assert sum(int(r["n_annotate"]) + int(r["n_collect"]) for r in done) > 0
 
 
 def test_a_pretraining_of_an_ablations_network_takes_the_pretraining_flags(tmp_path):

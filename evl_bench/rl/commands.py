@@ -67,6 +67,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--env-factory", help="'module:function' with evl_bench.env.make's signature")
     p.add_argument("--env-preset", help="perception preset of the training env (default: the scale's)")
     p.add_argument("--total-steps", dest="total_timesteps", type=int, help="environment steps to train for")
+    p.add_argument(
+        "--total-episodes", type=int, help="also stop after the PPO update that completes this many training "
+        "episodes (for exploration_only, whose threshold steps are not policy steps: its episodes are shorter)",
+    )  # fmt: skip
     p.add_argument("--n-envs", type=int, help="training environments (default: the scale's)")
     p.add_argument("--n-steps", type=int, help="rollout length per env (batch = n_steps * n_envs)")
     p.add_argument("--minibatch-size", type=int, help="PPO minibatch size (default: the scale's)")
@@ -173,7 +177,7 @@ def _train_rl(args: argparse.Namespace) -> None:
     from evl_bench.rl.variants import get_variant
 
     keys = (
-        "variant", "out_dir", "task_id", "env_factory", "env_preset", "total_timesteps", "n_envs", "n_steps",
+        "variant", "out_dir", "task_id", "env_factory", "env_preset", "total_timesteps", "total_episodes", "n_envs", "n_steps",
         "minibatch_size", "learning_rate", "eps_ann", "max_steps", "backbone_weights", "movement_policy", "vec_env", "checkpoint_every",
         "seed", "device",
     )  # fmt: skip

@@ -81,6 +81,10 @@ class TrainConfig:
     flow: str = "geometric"  # simulator flow in training (the paper); estimated flow at evaluation
     max_steps: int = 256  # episode length in training
     total_timesteps: int = 1_024_000  # the paper: 4k episodes of 256 steps
+    #: Also stop after the PPO update that completes this many training episodes (None: steps only).
+    #: A policy step is an env step but for ``exploration_only``, whose threshold follow-ups are env
+    #: steps inside a policy step: its 256-step episodes have fewer policy steps.
+    total_episodes: int | None = None
     n_envs: int = 2
     n_steps: int = 256  # rollout per env; n_steps * n_envs = 512 = the paper's batch
     minibatch_size: int = 128
@@ -349,6 +353,29 @@ class Checkpointer(BaseCallback):
         return True
 
 
+class EpisodesDone(Exception):
+    """Raised by ``EpisodeBudget`` to end ``learn`` at an update boundary."""
+
+
+class EpisodeBudget(BaseCallback):
+    """Ends training at the start of the first rollout after ``episodes`` training episodes are done
+    (they were all in the PPO update just made), after saving that update's checkpoint."""
+
+    def __init__(self, curves: CurveLogger, checkpointer: Checkpointer, episodes: int):
+        super().__init__()
+        self.curves, self.checkpointer, self.episodes = curves, checkpointer, episodes
+
+    def _on_rollout_start(self) -> None:
+        if self.curves.episode >= self.episodes:
+            path = self.checkpointer.out / "checkpoints" / f"step_{self.num_timesteps:09d}.zip"
+            if not path.is_file():  # ``Checkpointer`` saves every ``checkpoint_every`` updates only
+                self.checkpointer.save()
+            raise EpisodesDone
+
+    def _on_step(self) -> bool:
+        return True
+
+
 def write_meta(cfg: TrainConfig, out: Path) -> dict:
     """The run's metadata (what ``RLAgent`` needs to act as trained); copies the F_t backbone in."""
     variant = get_variant(cfg.variant)
@@ -556,15 +583,22 @@ def train(
             file=sys.stderr,
         )
     remaining = cfg.total_timesteps - start_steps
+    episodes = count_episodes(out / CURVES)
+    if cfg.total_episodes is not None and episodes >= cfg.total_episodes:
+        remaining = 0
     formats = [CSVOutputFormat(str(out / f"progress_{start_steps:09d}.csv"))]
     model.set_logger(Logger(str(out), formats + ([HumanOutputFormat(sys.stdout)] if cfg.verbose else [])))
     t0 = time.perf_counter()
     if remaining > 0:
-        callbacks = [
-            CurveLogger(out / CURVES, t0, count_episodes(out / CURVES), last_wall_s(out / CURVES)),
-            Checkpointer(out, cfg.checkpoint_every),
-        ]
-        model.learn(remaining, callback=callbacks, reset_num_timesteps=start_steps == 0)
+        curves = CurveLogger(out / CURVES, t0, episodes, last_wall_s(out / CURVES))
+        checkpointer = Checkpointer(out, cfg.checkpoint_every)
+        callbacks: list[BaseCallback] = [curves, checkpointer]
+        if cfg.total_episodes is not None:
+            callbacks.append(EpisodeBudget(curves, checkpointer, cfg.total_episodes))
+        try:
+            model.learn(remaining, callback=callbacks, reset_num_timesteps=start_steps == 0)
+        except EpisodesDone:
+            pass
     wall = time.perf_counter() - t0
     venv.close()
     done = model.num_timesteps - start_steps
@@ -573,6 +607,7 @@ def train(
         "new_timesteps": done,
         "wall_s": wall,
         "env_steps_per_s": done / wall if wall > 0 else float("nan"),
+        "episodes": count_episodes(out / CURVES),
         "checkpoint": str(latest),
         "curves": str(out / CURVES),
     }
