@@ -96,9 +96,8 @@ def test_every_variant_builds_and_acts(tmp_path, name):
     expected_n = {
         "learnt_perception": 3,
         "exploration_only": 5,
-        "explore_pretrain": 5,
         "no_collect_no_P": 6,
-    }.get(name, 7)
+    }.get(name, 5 if v.explore_pretrain else 7)  # every movement pretraining has the 5 movements
     assert venv.action_space.n == expected_n
     assert model.policy.features_extractor.features_dim == 512 * (v.use_phi_img + v.use_phi_res)
     assert ("propagated" in model.observation_space.spaces) == (v.use_propagated and v.use_phi_img)

@@ -90,7 +90,7 @@ def pretraining_mismatch(source: Variant, target: Variant) -> str | None:
         )
     if network(source) != network(target):
         return (
-            f"it is a pretraining of another network than variant {target.name!r}'s: start it from "
+            f"it is a movement pretraining of another network than {target.name}'s: start it from "
             f"its own (train-rl --variant {pretraining_for(target).name})"
         )
     return None
