@@ -67,6 +67,7 @@ from evl_bench.rl.variants import (
     Variant,
     get_variant,
     movement_privileged,
+    pretraining_mismatch,
 )
 
 
@@ -80,6 +81,10 @@ class TrainConfig:
     flow: str = "geometric"  # simulator flow in training (the paper); estimated flow at evaluation
     max_steps: int = 256  # episode length in training
     total_timesteps: int = 1_024_000  # the paper: 4k episodes of 256 steps
+    #: Also stop after the PPO update that completes this many training episodes (None: steps only).
+    #: A policy step is an env step but for ``exploration_only``, whose threshold follow-ups are env
+    #: steps inside a policy step: its 256-step episodes have fewer policy steps.
+    total_episodes: int | None = None
     n_envs: int = 2
     n_steps: int = 256  # rollout per env; n_steps * n_envs = 512 = the paper's batch
     minibatch_size: int = 128
@@ -360,6 +365,29 @@ class Checkpointer(BaseCallback):
         return True
 
 
+class EpisodesDone(Exception):
+    """Raised by ``EpisodeBudget`` to end ``learn`` at an update boundary."""
+
+
+class EpisodeBudget(BaseCallback):
+    """Ends training at the start of the first rollout after ``episodes`` training episodes are done
+    (they were all in the PPO update just made), after saving that update's checkpoint."""
+
+    def __init__(self, curves: CurveLogger, checkpointer: Checkpointer, episodes: int):
+        super().__init__()
+        self.curves, self.checkpointer, self.episodes = curves, checkpointer, episodes
+
+    def _on_rollout_start(self) -> None:
+        if self.curves.episode >= self.episodes:
+            path = self.checkpointer.out / "checkpoints" / f"step_{self.num_timesteps:09d}.zip"
+            if not path.is_file():  # ``Checkpointer`` saves every ``checkpoint_every`` updates only
+                self.checkpointer.save()
+            raise EpisodesDone
+
+    def _on_step(self) -> bool:
+        return True
+
+
 def write_meta(cfg: TrainConfig, out: Path) -> dict:
     """The run's metadata (what ``RLAgent`` needs to act as trained); copies the F_t backbone in."""
     variant = get_variant(cfg.variant)
@@ -455,7 +483,8 @@ def init_from_export(
 def check_run_setup(cfg: TrainConfig, out: Path, resuming: bool, init_from: str | Path | None) -> None:
     """Before anything is written or built: a resumed run keeps its variant, reward, learning rate,
     annotation cost and movement policy; a ``learnt_perception`` run has a movement policy, and one on a pretraining's path starts
-    from that pretraining (``--init-from`` it), so that its name says what it is."""
+    from that pretraining (``--init-from`` it), so that its name says what it is; a run starts from a
+    movement pretraining of its own network only (``check_init_source``)."""
     variant = get_variant(cfg.variant)
     if variant.fixed_movement and not cfg.movement_policy:
         raise RunSetupError(
@@ -487,6 +516,18 @@ def check_run_setup(cfg: TrainConfig, out: Path, resuming: bool, init_from: str 
         raise RunSetupError(
             f"a {cfg.variant} run on a pretraining's path starts from it: add --init-from {cfg.movement_policy}"
         )
+    if not resuming and init_from is not None:
+        check_init_source(variant, Path(init_from))
+
+
+def check_init_source(variant: Variant, init_from: Path) -> None:
+    """A run starts from a movement pretraining only if that is its own network's and it keeps the
+    exploration reward (``variants.pretraining_mismatch``)."""
+    _, run = locate_checkpoint(init_from)
+    source = get_variant(json.loads((run / META_FILE).read_text())["config"]["variant"])
+    why = pretraining_mismatch(source, variant) if source.explore_pretrain and source != variant else None
+    if why:
+        raise RunSetupError(f"--init-from {init_from}: {why}")
 
 
 def _eps_flag(eps: float | None) -> str:
@@ -554,15 +595,22 @@ def train(
             file=sys.stderr,
         )
     remaining = cfg.total_timesteps - start_steps
+    episodes = count_episodes(out / CURVES)
+    if cfg.total_episodes is not None and episodes >= cfg.total_episodes:
+        remaining = 0
     formats = [CSVOutputFormat(str(out / f"progress_{start_steps:09d}.csv"))]
     model.set_logger(Logger(str(out), formats + ([HumanOutputFormat(sys.stdout)] if cfg.verbose else [])))
     t0 = time.perf_counter()
     if remaining > 0:
-        callbacks = [
-            CurveLogger(out / CURVES, t0, count_episodes(out / CURVES), last_wall_s(out / CURVES)),
-            Checkpointer(out, cfg.checkpoint_every),
-        ]
-        model.learn(remaining, callback=callbacks, reset_num_timesteps=start_steps == 0)
+        curves = CurveLogger(out / CURVES, t0, episodes, last_wall_s(out / CURVES))
+        checkpointer = Checkpointer(out, cfg.checkpoint_every)
+        callbacks: list[BaseCallback] = [curves, checkpointer]
+        if cfg.total_episodes is not None:
+            callbacks.append(EpisodeBudget(curves, checkpointer, cfg.total_episodes))
+        try:
+            model.learn(remaining, callback=callbacks, reset_num_timesteps=start_steps == 0)
+        except EpisodesDone:
+            pass
     wall = time.perf_counter() - t0
     venv.close()
     done = model.num_timesteps - start_steps
@@ -571,6 +619,7 @@ def train(
         "new_timesteps": done,
         "wall_s": wall,
         "env_steps_per_s": done / wall if wall > 0 else float("nan"),
+        "episodes": count_episodes(out / CURVES),
         "checkpoint": str(latest),
         "curves": str(out / CURVES),
     }
