@@ -249,7 +249,8 @@ def test_gymnasium_and_sb3_check_env_pass_on_the_tiny_tasks(task_id):
 
 
 @pytest.mark.render
-@pytest.mark.slow  # 104 s measured on 2 shared cores (10 min when they were heavily loaded)
+# Runs in the default suite (and so in CI): 104 s measured on 2 shared cores (10 min when they were
+# heavily loaded).
 def test_the_sb3_ppo_example_trains_and_predicts():
     """docs/examples/sb3_ppo_tiny.py with 32 training steps (one PPO rollout and update)."""
     script = ROOT / "docs" / "examples" / "sb3_ppo_tiny.py"

@@ -176,7 +176,8 @@ def test_a_rerun_needs_a_reason_and_the_record_and_the_leaderboard_show_it(tmp_p
     assert resumed.n_run == 0
     text = render_leaderboard(records.load_records([results_file(root)]))
     assert "| counting (re-run: 1 episode) |" in text
-    assert "| counting | 2 | power cut \\| on the \\<b\\>host\\</b\\> |" in text  # a cell, escaped as names are
+    # a cell, escaped as names are
+    assert "| counting | 2 | power cut \\| on the \\<b\\>host\\</b\\> |" in text
 
 
 def test_a_torn_journal_line_is_tolerated_and_cut_off(tmp_path):

@@ -25,7 +25,9 @@ identity, and ``replayable`` says they cannot be replayed):
   identity comparisons (``identity_view``).
 - ``isolation``: how the agent ran: ``mode`` (``"bwrap"``: the sandbox, ``"process"``: a plain child
   process, ``--no-sandbox``), its limits, ``step_timeout_s``, ``episode_budget_s``, ``process_limit``
-  (``"cgroup2"``, ``"cgroup-v1"``, ``"rlimit"`` or ``"none"``), ``cpu_limit`` and ``seccomp``. Records made
+  (``"cgroup2"``, ``"cgroup-v1"``, ``"rlimit"`` or ``"none"``), ``cpu_limit``, ``seccomp``, the memory
+  budget (``memory_budget_bytes``) and what holds it (``memory_limit``: ``"cgroup2"``, ``"cgroup-v1"`` or
+  ``"watcher"``), and ``landlock`` (whether the agent ran in a Landlock domain of its own). Records made
   before it existed have none; they ran as plain child processes (``ISOLATION_BEFORE``).
 - ``versions``: Python and package versions, ``cpu`` (model and a hash of its feature flags),
   ``cpu_caches``, ``torch_threads`` (always "1" since the runner fixed it; older records may hold
