@@ -1,4 +1,4 @@
-"""What the agent sandbox and its wire protocol cost (issue #34), as ratios measured in one run.
+"""What the agent sandbox and its wire protocol cost, as ratios measured in one run.
 
 1. Start-up per episode: starting an agent process and loading a small agent, in the bubblewrap
    sandbox against a plain child process (the same protocol), alternated.
@@ -158,15 +158,9 @@ def limits_startup(n: int) -> dict[str, list[float]]:
     return out
 
 
-def limits_round_trips(blocks: int, steps: int) -> dict[str, list[float]]:
-    obs = cpu_observation(np.random.default_rng(0))
-    agents = {}
-    for label, on in LIMIT_SETTINGS.items():
-        with _setting(on):
-            agent = AgentProcess(TRIVIAL, sandbox=SandboxConfig(mode="bwrap"))
-            agent.start()
-        agent.reset(obs, {}, seed=0)
-        agents[label] = agent
+def time_acts(agents: dict, obs: dict, blocks: int, steps: int) -> dict[str, list[float]]:
+    """Seconds per ``act`` of each started agent, in ``blocks`` alternating blocks of ``steps`` calls
+    (so that a machine's drift falls on every agent alike); closes the agents."""
     per_step: dict[str, list[float]] = {k: [] for k in agents}
     try:
         for _ in range(blocks):
@@ -179,6 +173,18 @@ def limits_round_trips(blocks: int, steps: int) -> dict[str, list[float]]:
         for agent in agents.values():
             agent.close()
     return per_step
+
+
+def limits_round_trips(blocks: int, steps: int) -> dict[str, list[float]]:
+    obs = cpu_observation(np.random.default_rng(0))
+    agents = {}
+    for label, on in LIMIT_SETTINGS.items():
+        with _setting(on):
+            agent = AgentProcess(TRIVIAL, sandbox=SandboxConfig(mode="bwrap"))
+            agent.start()
+        agent.reset(obs, {}, seed=0)
+        agents[label] = agent
+    return time_acts(agents, obs, blocks, steps)
 
 
 def limits_episode() -> dict[str, dict[str, float]]:
@@ -268,18 +274,7 @@ def round_trips(blocks: int, steps: int) -> dict[str, list[float]]:
             agent.start()
         agent.reset(obs, {}, seed=0)
         agents[label] = agent
-    per_step: dict[str, list[float]] = {k: [] for k in agents}
-    try:
-        for _ in range(blocks):
-            for label, agent in agents.items():
-                t0 = time.perf_counter()
-                for _ in range(steps):
-                    agent.act(obs)
-                per_step[label].append((time.perf_counter() - t0) / steps)
-    finally:
-        for agent in agents.values():
-            agent.close()
-    return per_step
+    return time_acts(agents, obs, blocks, steps)
 
 
 def real_episode() -> dict[str, dict[str, float]]:
