@@ -251,7 +251,7 @@ def build_env(cfg: TrainConfig) -> gym.Env:
     privileged = movement_privileged(movement)
     if privileged:  # the movement policy's (the space filler's floor plan); the policy never sees it
         overrides["privileged"] = privileged
-    env = HorizonEnds(load_ref(env_factory_ref(cfg), "the env factory")(cfg.task_id, **overrides))
+    env: gym.Env = HorizonEnds(load_ref(env_factory_ref(cfg), "the env factory")(cfg.task_id, **overrides))
     if cfg.eps_ann is not None:
         env = AnnotationCost(env, cfg.eps_ann)
     env = EpisodeStats(env)
