@@ -419,13 +419,14 @@ def test_explore_env_gives_the_task_envs_path_and_exploration_reward_exactly():
             for key in ("image", "propagated", "pose", "depth", "collided"):
                 assert np.array_equal(a_obs[key], b_obs[key]), key
             assert b_obs["segmentation"].max() == b_obs["segmentation"].min() == UNKNOWN
-            a_obs, _, a_term, _, a_info = task_env.step(action)
+            a_obs, _, a_term, a_trunc, a_info = task_env.step(action)
             b_obs, b_rew, b_term, _, b_info = explore.step(action)
             assert b_rew == a_info["reward_terms"]["exploration"]  # exactly
             assert b_info["unknown_fraction"] == a_info["unknown_fraction"]
             n_collided += b_info["collided"]
-            assert a_term == b_term
-            if a_term:
+            # the same last step: the task env's time limit truncates, the explore env terminates there
+            assert (a_term or a_trunc) == b_term
+            if b_term:
                 done = True
                 break
         assert done and a_info["reward_terms"]["final"] == 0.0  # a movement-only episode: no final reward

@@ -6,7 +6,7 @@ episode next to bounce, on the same episodes, in one run.
 One process, one torch thread (as every episode computes); CPU seconds of this process (the env's
 component timer is pointed at the process clock). Episodes are train episodes of FixedSteps-v0
 (``reset(seed=s)``, s in ``--seeds``), cut to ``--steps`` actions (a task override: the cost per step
-is what is measured; the full task has 256). Two tables:
+is what is measured; the full task has 256). It prints two tables:
 
 1. bounce's episode with the observation keys it declares, then with ``uncertainty`` added, then with
    ``bald`` added too (the same actions: the keys change nothing else; checked), per step;
