@@ -25,6 +25,7 @@ sys.path.insert(0, str(PLUGINS))
 sys.path.insert(0, str(TESTS))
 import fake_env  # noqa: E402
 from attack_agents import ForkBomb  # noqa: E402
+from plugin_runs import run_plugin  # noqa: E402
 
 TASK = "fake/Tiny-v0"
 ATTACKS = str(PLUGINS / "attack_agents.py")
@@ -37,20 +38,7 @@ def attack(tmp_path: Path, monkeypatch, cls: str, episodes: str = "0-1", fail: t
            target: str = "", token: str = "", **kw) -> tuple[dict[int, dict], list[dict]]:  # fmt: skip
     """Run the attack plugin ``cls`` (misbehaving in episodes ``fail``): (records by episode, the
     JSON lines it printed)."""
-    monkeypatch.setenv("EVL_TEST_FAIL_SEEDS", ",".join(str(episode_seed(TASK, "val", e)) for e in fail))
-    monkeypatch.setenv("EVL_TEST_TARGET", target)
-    monkeypatch.setenv("EVL_TEST_TOKEN", token)
-    results = tmp_path / "results"
-    config = RunConfig(agent=f"{ATTACKS}:{cls}", task_id=TASK, split="val", episodes=episodes,
-                       results_dir=results, progress=False, env_module="fake_env", agent_env=PASSED, **kw)  # fmt: skip
-    summary = run(config)
-    recs = {d["episode"]: d for d in records.iter_records(summary.path)}
-    lines = []
-    for log in sorted((summary.path.parent / "logs").glob("*.log")):
-        for line in log.read_text(errors="replace").splitlines():
-            if line.startswith("{"):
-                lines.append(json.loads(line))
-    return recs, lines
+    return run_plugin(tmp_path, monkeypatch, f"{ATTACKS}:{cls}", episodes, fail, target, token, **kw)
 
 
 def assert_scored_failure(rec: dict, kind: str, steps: int) -> None:

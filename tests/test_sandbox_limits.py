@@ -5,7 +5,6 @@ run on the fake environment."""
 
 from __future__ import annotations
 
-import dataclasses
 import errno
 import json
 import os
@@ -16,13 +15,11 @@ import types
 from pathlib import Path
 
 import pytest
+from plugin_runs import run_plugin
 
 from evl_bench.agents import cgroups, isolation, sandbox
 from evl_bench.agents.isolation import AgentError, AgentProcess
 from evl_bench.agents.sandbox import SandboxUnavailable
-from evl_bench.runner import records
-from evl_bench.runner import run as run_module
-from evl_bench.runner.episode import episode_seed
 from evl_bench.runner.run import RunConfig, RunError, run
 
 TESTS = Path(__file__).parent
@@ -39,26 +36,7 @@ def attack(tmp_path: Path, monkeypatch, cls: str, episodes: str = "0-1", fail: t
            **kw) -> tuple[dict[int, dict], list[dict]]:  # fmt: skip
     """Run the plugin ``cls`` (misbehaving in episodes ``fail``; with a memory budget of ``budget``
     bytes where given): (records by episode, the JSON lines it printed)."""
-    monkeypatch.setenv("EVL_TEST_FAIL_SEEDS", ",".join(str(episode_seed(TASK, "val", e)) for e in fail))
-    monkeypatch.setenv("EVL_TEST_TARGET", target)
-    monkeypatch.setenv("EVL_TEST_TOKEN", token)
-    if budget is not None:
-        made = run_module.sandbox_config
-        limits = dataclasses.replace(sandbox.Limits(), memory_budget_bytes=budget)
-        monkeypatch.setattr(
-            run_module, "sandbox_config", lambda c: dataclasses.replace(made(c), limits=limits)
-        )
-    results = tmp_path / "results"
-    config = RunConfig(agent=f"{LIMITS}:{cls}", task_id=TASK, split="val", episodes=episodes,
-                       results_dir=results, progress=False, env_module="fake_env", agent_env=PASSED, **kw)  # fmt: skip
-    summary = run(config)
-    recs = {d["episode"]: d for d in records.iter_records(summary.path)}
-    lines = []
-    for log in sorted((summary.path.parent / "logs").glob("*.log")):
-        for line in log.read_text(errors="replace").splitlines():
-            if line.startswith("{"):
-                lines.append(json.loads(line))
-    return recs, lines
+    return run_plugin(tmp_path, monkeypatch, f"{LIMITS}:{cls}", episodes, fail, target, token, budget, **kw)
 
 
 # --- 1. the memory budget ---------------------------------------------------------------------
